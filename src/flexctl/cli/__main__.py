@@ -1,0 +1,5 @@
+import sys
+
+from flexctl.cli import main
+
+sys.exit(main())

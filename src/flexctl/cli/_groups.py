@@ -1,0 +1,17 @@
+"""The list of command groups. Each entry is a module's ``register(subparsers)`` function.
+
+To add a command group, write ``flexctl/cli/<group>.py`` with a ``register`` function and add it
+here. ``flexctl ets6 ...`` is split over several modules; ``flexctl/cli/ets6.py`` gathers them.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from flexctl.cli import balloon, ets6
+
+REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
+    balloon.register,
+    ets6.register,
+]
