@@ -1,0 +1,115 @@
+"""Robustness overlay and robust tuning for the designer.
+
+The overlay varies one plant parameter over ``1 +- spread`` (relative), draws the loci of the
+compensated loop for each value, and reports the worst-case closed-loop damping at the current
+gain. For the balloon, ``"swing_frequency"`` scales the gondola swing frequency
+``sqrt(M g r / I_G)`` by a factor ``f`` through ``I_G -> I_G / f**2``; other loops offer
+``"frequency_scale"`` (every plant pole and zero times ``f``, same high-frequency gain).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flexctl.designer import _analysis
+from flexctl.designer.plant import LoopSpec, Plant, _frequency_scaled, build_plant
+
+__all__ = [
+    "RobustSummary",
+    "robustness_parameters",
+    "varied_plant",
+    "robustness_summary",
+    "run_balloon_tuner",
+]
+
+
+@dataclass(frozen=True)
+class RobustSummary:
+    """Worst case of the robustness overlay at the current gain.
+
+    Attributes
+    ----------
+    parameter : str
+        Varied parameter.
+    factors : tuple of float
+        Relative parameter values (1 = nominal).
+    min_damping : tuple of float
+        Smallest closed-loop damping ratio for each factor (negative: unstable).
+    worst_factor : float
+        Factor with the smallest damping.
+    worst_damping : float
+        That damping ratio.
+    all_stable : bool
+        Whether every sampled loop is stable.
+    """
+
+    parameter: str
+    factors: tuple[float, ...]
+    min_damping: tuple[float, ...]
+    worst_factor: float
+    worst_damping: float
+    all_stable: bool
+
+
+def robustness_parameters(loop: LoopSpec) -> tuple[str, ...]:
+    """Names the overlay can vary for ``loop``."""
+    if loop.kind == "balloon":
+        return ("swing_frequency", "I_T", "I_G", "l", "r")
+    return ("frequency_scale",)
+
+
+def varied_plant(loop: LoopSpec, parameter: str, factor: float) -> Plant:
+    """The plant of ``loop`` with ``parameter`` scaled by ``factor``."""
+    nominal = build_plant(loop)
+    if parameter == "frequency_scale":
+        num, den = _frequency_scaled(nominal.num, nominal.den, factor)
+        return Plant(num=num, den=den, label=f"{nominal.label} x{factor:g}")
+    values = dict(nominal.parameters)
+    if parameter == "swing_frequency":
+        name, value = "I_G", values["I_G"] / factor**2
+    else:
+        name, value = parameter, values[parameter] * factor
+    return build_plant(loop.with_param(name, value))
+
+
+def min_damping(poles: np.ndarray) -> float:
+    """Smallest damping ratio ``-Re(p)/|p|`` of ``poles`` (0 for a pole at the origin)."""
+    wn = np.abs(poles)
+    zeta = np.where(wn > 0, -poles.real / np.where(wn > 0, wn, 1.0), 0.0)
+    return float(np.min(zeta)) if zeta.size else 1.0
+
+
+def robustness_summary(
+    factors: np.ndarray, loops: list[tuple[tuple[float, ...], tuple[float, ...]]], gain: float,
+    parameter: str,
+) -> RobustSummary:
+    """Worst-case damping over the sampled loops (``(num, den)`` at unit gain) at ``gain``."""
+    damp = []
+    stable = True
+    for num, den in loops:
+        poles = _analysis.closed_loop_poles(num, den, gain)
+        damp.append(min_damping(poles))
+        stable = stable and bool(np.all(poles.real < 0))
+    i = int(np.argmin(damp))
+    return RobustSummary(
+        parameter=parameter,
+        factors=tuple(float(f) for f in factors),
+        min_damping=tuple(damp),
+        worst_factor=float(factors[i]),
+        worst_damping=float(damp[i]),
+        all_stable=stable,
+    )
+
+
+def run_balloon_tuner(loop: LoopSpec, spread: float, kc: float) -> Any:
+    """Run :mod:`flexctl.balloon.tuning`'s robust tuner for the balloon loop.
+
+    Returns the tuner's result object (it carries the tuned compensator).
+    """
+    from flexctl.balloon import tuning  # type: ignore[attr-defined]
+    from flexctl.designer.plant import balloon_params
+
+    return tuning.tune_robust(balloon_params(loop), spread=spread, kc=kc, form=loop.form)
