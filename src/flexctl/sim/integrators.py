@@ -1,0 +1,489 @@
+"""Integrator strategies for :func:`flexctl.sim.simulate`.
+
+Each strategy is a small frozen configuration object with ``prepare(plant, clock)``, which
+returns a *propagator*: the object that carries the strategy's caches for one plant (matrix
+exponentials, RK step matrices) and advances a batch of states over one :class:`InputProfile`.
+The propagator is part of the solver state that ``simulate`` takes in and hands back; nothing
+is hidden on the strategy objects themselves.
+
+* :class:`RKGill` -- the source's fixed-step Runge-Kutta-Gill 4th-order method. The method is
+  data (:data:`GILL`, its Butcher tableau) run by a generic explicit RK stepper
+  (:func:`rk_step`). For a linear plant with an input held over a step, every stage of an
+  explicit RK method is linear, so one step is the fixed matrix pair
+  ``x+ = Phi_rk x + Gamma_rk u``; :func:`rk_linear_step_matrices` derives that pair *from the
+  tableau* (stage by stage), and a run of ``k`` steps with a constant input is
+  ``Phi_rk^k x + (sum_{j<k} Phi_rk^j) Gamma_rk u`` (cached powers). That is algebraically the
+  same as ``k`` RK-Gill steps and differs only by rounding; ``RKGill(stepwise=True)`` applies the
+  tableau step by step instead (the reference path, and the only path for nonlinear plants).
+  Input edges inside a step (which the PWM rules never produce, since fired widths are even
+  counts of 1 ms and the step is 2 ms, but wheel-friction changes and thruster lags do) split
+  the step: the step grid stays anchored at the period start, and the partial pieces are RK-Gill
+  steps of the shorter length.
+* :class:`Exact` -- event-driven exact propagation of a linear plant: over each piece with a
+  constant input the ZOH solution ``x(L) = Phi(L) x + Gamma(L) u`` with
+  ``[[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] L)``, cached per distinct piece length in
+  ticks. With the pulse form of :class:`InputProfile` the propagation over a period is done by
+  superposition: ``x(T) = Phi(T) x + Gamma(T) u0 + sum_p amp_p (Gamma(T-start_p) -
+  Gamma(T-stop_p)) e_p`` -- the same linear map as propagating segment by segment between the
+  sorted edges (``Exact(superpose=False)`` does that; the tests check they agree), with a
+  different run per batch row at the cost of one batched product.
+* :class:`Adaptive` -- SciPy ``solve_ivp`` (any of its methods) between the edges; for nonlinear
+  plants, and as a baseline.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from flexctl._validate import one_of, positive
+from flexctl.errors import ParameterError
+from flexctl.sim.clock import TickClock
+from flexctl.sim.plant import LinearPlant, NonlinearPlant
+from flexctl.sim.profile import InputProfile
+
+__all__ = [
+    "ButcherTableau",
+    "GILL",
+    "CLASSIC_RK4",
+    "rk_step",
+    "rk_linear_step_matrices",
+    "zoh_matrices",
+    "RKGill",
+    "Exact",
+    "Adaptive",
+    "Integrator",
+    "Propagator",
+]
+
+FloatArray = NDArray[np.float64]
+Deriv = Callable[[float, FloatArray, FloatArray], FloatArray]
+
+
+@dataclass(frozen=True, eq=False)
+class ButcherTableau:
+    """An explicit Runge-Kutta method as data.
+
+    Parameters
+    ----------
+    a : ndarray, shape (s, s)
+        Stage coefficients (strictly lower triangular).
+    b : ndarray, shape (s,)
+        Weights.
+    c : ndarray, shape (s,)
+        Nodes (fractions of the step).
+    order : int
+        Order of accuracy.
+    name : str
+    """
+
+    a: FloatArray
+    b: FloatArray
+    c: FloatArray
+    order: int
+    name: str
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.a, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        c = np.asarray(self.c, dtype=float)
+        s = b.shape[0]
+        if a.shape != (s, s) or c.shape != (s,):
+            raise ParameterError("tableau.a", a.shape, f"must be {s} x {s} with c of length {s}")
+        if np.any(np.triu(a) != 0.0):
+            raise ParameterError("tableau.a", a.tolist(), "must be strictly lower triangular")
+        if abs(b.sum() - 1.0) > 1e-14 or np.max(np.abs(a.sum(axis=1) - c)) > 1e-14:
+            raise ParameterError("tableau", self.name, "needs sum(b) = 1 and row sums of a = c")
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "c", c)
+
+
+_R2 = math.sqrt(2.0)
+#: Runge-Kutta-Gill 4th order (Gill 1951), the source's integrator.
+GILL = ButcherTableau(
+    a=np.array(
+        [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.5, 0.0, 0.0, 0.0],
+            [(_R2 - 1.0) / 2.0, (2.0 - _R2) / 2.0, 0.0, 0.0],
+            [0.0, -_R2 / 2.0, 1.0 + _R2 / 2.0, 0.0],
+        ]
+    ),
+    b=np.array([1.0 / 6.0, (2.0 - _R2) / 6.0, (2.0 + _R2) / 6.0, 1.0 / 6.0]),
+    c=np.array([0.0, 0.5, 0.5, 1.0]),
+    order=4,
+    name="runge-kutta-gill-4",
+)
+
+#: The classic 4th-order Runge-Kutta method (for comparison).
+CLASSIC_RK4 = ButcherTableau(
+    a=np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]], dtype=float),
+    b=np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+    c=np.array([0.0, 0.5, 0.5, 1.0]),
+    order=4,
+    name="classic-rk4",
+)
+
+
+def rk_step(
+    f: Deriv, t: float, x: FloatArray, u: FloatArray, h: float, tableau: ButcherTableau
+) -> FloatArray:
+    """One explicit Runge-Kutta step of ``x' = f(t, x, u)`` with ``u`` held over the step.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, u)``, vectorised over the leading batch axis of ``x`` (N, n).
+    t : float
+        Time at the step start [s].
+    x : ndarray, shape (N, n)
+    u : ndarray, shape (N, m)
+    h : float
+        Step [s].
+    tableau : ButcherTableau
+    """
+    s = tableau.b.shape[0]
+    ks: list[FloatArray] = []
+    for i in range(s):
+        xi = x
+        for j in range(i):
+            if tableau.a[i, j] != 0.0:
+                xi = xi + (h * tableau.a[i, j]) * ks[j]
+        ks.append(f(t + tableau.c[i] * h, xi, u))
+    out = x
+    for i in range(s):
+        out = out + (h * tableau.b[i]) * ks[i]
+    return out
+
+
+def rk_linear_step_matrices(
+    A: FloatArray, B: FloatArray, h: float, tableau: ButcherTableau
+) -> tuple[FloatArray, FloatArray]:
+    """Step matrices of an explicit RK method on ``x' = A x + B u`` (``u`` held over the step).
+
+    Stage ``i`` is ``k_i = P_i x + Q_i u`` with ``P_i = A (I + h sum_j a_ij P_j)`` and
+    ``Q_i = A h sum_j a_ij Q_j + B``; the step is ``Phi = I + h sum_i b_i P_i``,
+    ``Gamma = h sum_i b_i Q_i``. Derived from the tableau, so it *is* the method.
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    s = tableau.b.shape[0]
+    P: list[FloatArray] = []
+    Q: list[FloatArray] = []
+    for i in range(s):
+        sp = np.zeros((n, n))
+        sq = np.zeros_like(B)
+        for j in range(i):
+            if tableau.a[i, j] != 0.0:
+                sp = sp + tableau.a[i, j] * P[j]
+                sq = sq + tableau.a[i, j] * Q[j]
+        P.append(A @ (eye + h * sp))
+        Q.append(h * (A @ sq) + B)
+    Phi = eye + h * sum(tableau.b[i] * P[i] for i in range(s))
+    Gamma = h * sum(tableau.b[i] * Q[i] for i in range(s))
+    return np.asarray(Phi), np.asarray(Gamma)
+
+
+def zoh_matrices(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Exact zero-order-hold pair ``(Phi, Gamma)`` over ``dt`` [s] via one augmented expm."""
+    n, m = B.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = A
+    aug[:n, n:] = B
+    E = sla.expm(aug * dt)
+    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
+
+
+# --------------------------------------------------------------------------------------------
+# propagators
+
+
+class Propagator:
+    """Advances a batch of states over one :class:`InputProfile` (base class)."""
+
+    plant: LinearPlant | NonlinearPlant
+    clock: TickClock
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        """Return the states (N, n) at the end of ``profile``, starting from ``x`` at ``t0``."""
+        raise NotImplementedError
+
+
+def _segments(profile: InputProfile) -> list[tuple[int, int, FloatArray]]:
+    """(a, b, u) for each piece between consecutive edges (u is (N, m))."""
+    e = profile.edges()
+    return [(int(a), int(b), profile.value_at(int(a))) for a, b in zip(e[:-1], e[1:], strict=True)]
+
+
+class _LinearSegmentPropagator(Propagator):
+    """Segment-by-segment propagation with cached (Phi, Gamma) per segment key."""
+
+    def __init__(self, plant: LinearPlant, clock: TickClock) -> None:
+        self.plant = plant
+        self.lin = plant
+        self.clock = clock
+        self.cache: dict[Any, tuple[FloatArray, FloatArray]] = {}
+
+    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        for a, b, u in _segments(profile):
+            Phi, Gam = self.segment(a, b)
+            x = x @ Phi.T + u @ Gam.T
+        return x
+
+
+class ExactPropagator(_LinearSegmentPropagator):
+    """Exact ZOH propagation, ``expm`` cached per piece length in ticks."""
+
+    def __init__(self, plant: LinearPlant, clock: TickClock, superpose: bool) -> None:
+        super().__init__(plant, clock)
+        self.superpose = superpose
+
+    def phi_gamma(self, length: int) -> tuple[FloatArray, FloatArray]:
+        """(Phi, Gamma) over ``length`` ticks (cached)."""
+        hit = self.cache.get(length)
+        if hit is None:
+            hit = zoh_matrices(self.lin.A, self.lin.B, length * self.clock.tick_s)
+            self.cache[length] = hit
+        return hit
+
+    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:
+        return self.phi_gamma(b - a)
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        if not self.superpose:
+            return super().propagate(x, profile, t0_ticks)
+        T = profile.length
+        Phi, Gam = self.phi_gamma(T)
+        out = x @ Phi.T + profile.u0 @ Gam.T
+        P = profile.cols.shape[0]
+        if P == 0:
+            return out
+        n_runs = profile.n_runs
+        if n_runs == 1:
+            acc = np.zeros(out.shape[1])
+            for p in range(P):
+                amp = profile.amp[0, p]
+                s, e = int(profile.start[0, p]), int(profile.stop[0, p])
+                if amp == 0.0 or s == e:
+                    continue
+                c = int(profile.cols[p])
+                acc += amp * (self.phi_gamma(T - s)[1][:, c] - self.phi_gamma(T - e)[1][:, c])
+            return out + acc
+        lengths = np.concatenate([T - profile.start.ravel(), T - profile.stop.ravel()])
+        uniq, inv = np.unique(lengths, return_inverse=True)
+        G = np.stack([self.phi_gamma(int(L))[1][:, profile.cols] for L in uniq])  # (U, n, P)
+        inv = inv.reshape(2, n_runs, P)
+        pidx = np.arange(P)
+        diff = G[inv[0], :, pidx] - G[inv[1], :, pidx]  # (N, P, n)
+        return out + np.einsum("np,npk->nk", profile.amp, diff)
+
+
+class RKGillPropagator(_LinearSegmentPropagator):
+    """RK step matrices from the tableau; cached powers for runs of whole steps."""
+
+    def __init__(self, plant: LinearPlant, clock: TickClock, step: int, tableau: ButcherTableau):
+        super().__init__(plant, clock)
+        self.step = step
+        self.tableau = tableau
+        self._partial: dict[int, tuple[FloatArray, FloatArray]] = {}
+        n, m = plant.n_states, plant.n_inputs
+        self._pow: list[tuple[FloatArray, FloatArray]] = [(np.eye(n), np.zeros((n, m)))]
+
+    def step_matrices(self, length: int) -> tuple[FloatArray, FloatArray]:
+        """RK step pair for one step of ``length`` ticks (cached)."""
+        hit = self._partial.get(length)
+        if hit is None:
+            hit = rk_linear_step_matrices(
+                self.lin.A, self.lin.B, length * self.clock.tick_s, self.tableau
+            )
+            self._partial[length] = hit
+        return hit
+
+    def powers(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """``(Phi^k, sum_{j<k} Phi^j Gamma)`` for ``k`` whole steps."""
+        Phi1, Gam1 = self.step_matrices(self.step)
+        while len(self._pow) <= k:
+            Pk, Sk = self._pow[-1]
+            self._pow.append((Phi1 @ Pk, Phi1 @ Sk + Gam1))
+        return self._pow[k]
+
+    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:
+        h = self.step
+        key = (a % h, b - a)
+        hit = self.cache.get(key)
+        if hit is not None:
+            return hit
+        n = self.plant.n_states
+        Phi = np.eye(n)
+        Gam = np.zeros((n, self.plant.n_inputs))
+        pos = a
+        if pos % h:  # partial step up to the next grid point (or to b)
+            nxt = min((pos // h + 1) * h, b)
+            P1, G1 = self.step_matrices(nxt - pos)
+            Phi, Gam = P1 @ Phi, P1 @ Gam + G1
+            pos = nxt
+        k = (b - pos) // h
+        if k:
+            Pk, Sk = self.powers(k)
+            Phi, Gam = Pk @ Phi, Pk @ Gam + Sk
+            pos += k * h
+        if pos < b:  # trailing partial step
+            P1, G1 = self.step_matrices(b - pos)
+            Phi, Gam = P1 @ Phi, P1 @ Gam + G1
+        self.cache[key] = (Phi, Gam)
+        return Phi, Gam
+
+
+class StepwisePropagator(Propagator):
+    """Generic tableau stepping (any plant): grid anchored at the period start, split at edges."""
+
+    def __init__(
+        self, plant: LinearPlant | NonlinearPlant, clock: TickClock, step: int,
+        tableau: ButcherTableau,
+    ) -> None:
+        self.plant = plant
+        self.clock = clock
+        self.step = step
+        self.tableau = tableau
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        grid = np.arange(0, profile.length + 1, self.step, dtype=np.int64)
+        pts = np.unique(np.concatenate([grid, profile.edges()]))
+        edges = profile.edges()
+        tick = self.clock.tick_s
+        j = 0
+        u = profile.value_at(0)
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            while j + 1 < len(edges) and edges[j + 1] <= a:
+                j += 1
+                u = profile.value_at(int(edges[j]))
+            x = rk_step(self.plant.f, (t0_ticks + a) * tick, x, u, (b - a) * tick, self.tableau)
+        return x
+
+
+class AdaptivePropagator(Propagator):
+    """``solve_ivp`` over each piece between edges (batch flattened into one ODE)."""
+
+    def __init__(
+        self, plant: LinearPlant | NonlinearPlant, clock: TickClock, method: str,
+        rtol: float, atol: float,
+    ) -> None:
+        self.plant = plant
+        self.clock = clock
+        self.method = method
+        self.rtol = rtol
+        self.atol = atol
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        tick = self.clock.tick_s
+        shape = x.shape
+        for a, b, u in _segments(profile):
+            def rhs(t: float, y: FloatArray, u: FloatArray = u) -> FloatArray:
+                return self.plant.f(t, y.reshape(shape), u).ravel()
+
+            sol = solve_ivp(
+                rhs, ((t0_ticks + a) * tick, (t0_ticks + b) * tick), x.ravel(),
+                method=self.method, rtol=self.rtol, atol=self.atol,
+            )
+            if not sol.success:
+                raise ParameterError("integrator", self.method, f"solve_ivp failed: {sol.message}")
+            x = sol.y[:, -1].reshape(shape)
+        return x
+
+
+# --------------------------------------------------------------------------------------------
+# strategies
+
+
+@dataclass(frozen=True)
+class RKGill:
+    """Fixed-step Runge-Kutta-Gill (4th order), the source's method.
+
+    Parameters
+    ----------
+    step : float
+        Step [s] (default 0.002 s); must be a whole number of clock ticks.
+    stepwise : bool
+        Apply the tableau step by step (reference path). Default False: for linear plants, use
+        the step matrices derived from the tableau and their cached powers (same map).
+    tableau : ButcherTableau
+        The method (default :data:`GILL`).
+    """
+
+    step: float = 0.002
+    stepwise: bool = False
+    tableau: ButcherTableau = field(default=GILL)
+
+    def __post_init__(self) -> None:
+        positive("integrator.step", self.step)
+
+    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+        """Propagator (with its caches) for ``plant``."""
+        h = clock.period_ticks("integrator.step", self.step)
+        if isinstance(plant, LinearPlant) and not self.stepwise:
+            return RKGillPropagator(plant, clock, h, self.tableau)
+        return StepwisePropagator(plant, clock, h, self.tableau)
+
+
+@dataclass(frozen=True)
+class Exact:
+    """Exact event-driven ZOH propagation of a linear plant (matrix exponential).
+
+    Parameters
+    ----------
+    superpose : bool
+        Propagate a period by pulse superposition (default) or segment by segment.
+    """
+
+    superpose: bool = True
+
+    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+        """Propagator (with its expm cache) for ``plant``."""
+        if not isinstance(plant, LinearPlant):
+            raise ParameterError(
+                "integrator", "exact", "needs a linear plant (use Adaptive or RKGill)"
+            )
+        return ExactPropagator(plant, clock, self.superpose)
+
+
+_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """Adaptive-step integration with SciPy ``solve_ivp``.
+
+    Parameters
+    ----------
+    rtol, atol : float
+        Tolerances passed to ``solve_ivp``.
+    method : str
+        One of RK45, RK23, DOP853, Radau, BDF, LSODA.
+    """
+
+    rtol: float = 1e-9
+    atol: float = 1e-12
+    method: str = "DOP853"
+
+    def __post_init__(self) -> None:
+        positive("integrator.rtol", self.rtol)
+        positive("integrator.atol", self.atol)
+        one_of("integrator.method", self.method, _IVP_METHODS)
+
+    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+        """Propagator for ``plant``."""
+        return AdaptivePropagator(plant, clock, self.method, self.rtol, self.atol)
+
+
+Integrator = RKGill | Exact | Adaptive

@@ -1,0 +1,162 @@
+"""Plants for :func:`flexctl.sim.simulate`: linear first-order (A, B) and general f(t, x, u, p).
+
+A linear second-order model ``M z'' + D z' + K z = B u`` is turned into the first-order form
+``x' = A x + B_x u`` with ``x = [z; z']``. Extra first-order states that integrate inputs (e.g.
+reaction-wheel speeds, ``w' = u / J``) are added with :meth:`LinearPlant.with_integrators`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+
+from flexctl._validate import finite_array
+from flexctl.errors import ParameterError
+
+__all__ = ["LinearPlant", "NonlinearPlant", "Plant"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class LinearPlant:
+    """Linear time-invariant plant ``x' = A x + B u``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        System matrix [1/s].
+    B : ndarray, shape (n, m)
+        Input matrix [state units / (input units s)].
+    """
+
+    A: FloatArray
+    B: FloatArray
+
+    def __post_init__(self) -> None:
+        A = finite_array("plant.A", self.A, ndim=2)
+        B = finite_array("plant.B", self.B, ndim=2)
+        if A.shape[0] != A.shape[1]:
+            raise ParameterError("plant.A", A.shape, "must be square", show_value=True)
+        if B.shape[0] != A.shape[0]:
+            raise ParameterError(
+                "plant.B", B.shape, f"must have {A.shape[0]} rows (the states of A)"
+            )
+        A.setflags(write=False)
+        B.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states n."""
+        return int(self.A.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs m."""
+        return int(self.B.shape[1])
+
+    @classmethod
+    def second_order(
+        cls, M: FloatArray, D: FloatArray, K: FloatArray, B: FloatArray
+    ) -> LinearPlant:
+        """Build from ``M z'' + D z' + K z = B u`` (state ``x = [z; z']``).
+
+        Parameters
+        ----------
+        M, D, K : ndarray, shape (q, q)
+            Mass [kg, kg m^2], damping and stiffness matrices (SI, generalised coordinates).
+        B : ndarray, shape (q, m)
+            Generalised-force input map.
+        """
+        M = finite_array("plant.M", M, ndim=2)
+        D = finite_array("plant.D", D, ndim=2)
+        K = finite_array("plant.K", K, ndim=2)
+        B = finite_array("plant.B", B, ndim=2)
+        q = M.shape[0]
+        for name, mat in (("plant.M", M), ("plant.D", D), ("plant.K", K)):
+            if mat.shape != (q, q):
+                raise ParameterError(name, mat.shape, f"must be {q} x {q}")
+        if B.shape[0] != q:
+            raise ParameterError("plant.B", B.shape, f"must have {q} rows")
+        try:
+            lu = sla.lu_factor(M)
+        except (ValueError, sla.LinAlgError):
+            raise ParameterError("plant.M", "matrix", "must be invertible") from None
+        if not np.all(np.isfinite(lu[0])) or np.min(np.abs(np.diag(lu[0]))) == 0.0:
+            raise ParameterError("plant.M", "matrix", "must be invertible")
+        MiK = sla.lu_solve(lu, K)
+        MiD = sla.lu_solve(lu, D)
+        MiB = sla.lu_solve(lu, B)
+        A = np.block([[np.zeros((q, q)), np.eye(q)], [-MiK, -MiD]])
+        Bx = np.vstack([np.zeros((q, B.shape[1])), MiB])
+        return cls(A, Bx)
+
+    def with_integrators(self, coupling: FloatArray, gains: FloatArray) -> LinearPlant:
+        """Append states ``w`` with ``w' = gains @ u`` and couple their inputs into the plant.
+
+        Parameters
+        ----------
+        coupling : ndarray, shape (n, m)
+            Added to ``B`` (how the same inputs also act on the existing states).
+        gains : ndarray, shape (r, m)
+            Rows of the new states' derivatives in terms of the inputs.
+        """
+        coupling = finite_array("plant.coupling", coupling, ndim=2)
+        gains = finite_array("plant.gains", gains, ndim=2)
+        n, m = self.n_states, self.n_inputs
+        if coupling.shape != (n, m):
+            raise ParameterError("plant.coupling", coupling.shape, f"must be {n} x {m}")
+        if gains.shape[1] != m:
+            raise ParameterError("plant.gains", gains.shape, f"must have {m} columns")
+        r = gains.shape[0]
+        A = np.zeros((n + r, n + r))
+        A[:n, :n] = self.A
+        B = np.vstack([self.B + coupling, gains])
+        return LinearPlant(A, B)
+
+    def f(self, t: float, x: FloatArray, u: FloatArray) -> FloatArray:
+        """Derivative ``A x + B u`` for a batch ``x`` (N, n), ``u`` (N, m)."""
+        return x @ self.A.T + u @ self.B.T
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearPlant:
+    """General plant ``x' = f(t, x, u, p)``.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, x, u, p) -> x'`` with ``t`` [s], ``x`` of shape (N, n), ``u`` of shape (N, m);
+        returns shape (N, n). It must be vectorised over the leading batch axis.
+    n_states, n_inputs : int
+        Sizes of ``x`` and ``u``.
+    params : Any
+        The ``p`` passed to ``fun`` (e.g. a frozen parameter dataclass).
+    """
+
+    fun: Callable[[float, FloatArray, FloatArray, Any], FloatArray]
+    n_states: int
+    n_inputs: int
+    params: Any = field(default=None)
+
+    def __post_init__(self) -> None:
+        if not callable(self.fun):
+            raise ParameterError("plant.fun", self.fun, "must be callable")
+        for name in ("n_states", "n_inputs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                raise ParameterError(f"plant.{name}", v, "must be a non-negative integer")
+
+    def f(self, t: float, x: FloatArray, u: FloatArray) -> FloatArray:
+        """Evaluate ``fun(t, x, u, params)``."""
+        return np.asarray(self.fun(t, x, u, self.params), dtype=float)
+
+
+Plant = LinearPlant | NonlinearPlant

@@ -1,0 +1,157 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.signal import cont2discrete
+
+from flexctl.errors import ParameterError
+from flexctl.sim import (
+    CLASSIC_RK4,
+    GILL,
+    Adaptive,
+    Exact,
+    InputProfile,
+    LinearPlant,
+    NonlinearPlant,
+    RKGill,
+    TickClock,
+    rk_linear_step_matrices,
+    rk_step,
+    zoh_matrices,
+)
+
+CLOCK = TickClock(1e-6)
+
+
+def test_gill_tableau_satisfies_the_fourth_order_conditions() -> None:
+    a, b, c = GILL.a, GILL.b, GILL.c
+    # the eight order conditions for order 4 (Butcher), independent of our stepper
+    assert b.sum() == pytest.approx(1.0, abs=1e-15)
+    assert b @ c == pytest.approx(1 / 2, abs=1e-15)
+    assert b @ c**2 == pytest.approx(1 / 3, abs=1e-15)
+    assert b @ (a @ c) == pytest.approx(1 / 6, abs=1e-15)
+    assert b @ c**3 == pytest.approx(1 / 4, abs=1e-15)
+    assert b @ (c * (a @ c)) == pytest.approx(1 / 8, abs=1e-15)
+    assert b @ (a @ c**2) == pytest.approx(1 / 12, abs=1e-15)
+    assert b @ (a @ (a @ c)) == pytest.approx(1 / 24, abs=1e-15)
+    # Gill's coefficients: 1 -+ 1/sqrt(2) in the third/fourth stage
+    assert b[1] == pytest.approx((1 - 1 / np.sqrt(2)) / 3)
+    assert b[2] == pytest.approx((1 + 1 / np.sqrt(2)) / 3)
+
+
+def test_step_matrices_equal_the_generic_tableau_stepper(hybrid_plant: LinearPlant, rng) -> None:
+    A, B = hybrid_plant.A, hybrid_plant.B
+    Phi, Gam = rk_linear_step_matrices(A, B, 0.002, GILL)
+    x = rng.standard_normal((5, A.shape[0]))
+    u = rng.standard_normal((5, B.shape[1]))
+    want = rk_step(hybrid_plant.f, 0.0, x, u, 0.002, GILL)
+    np.testing.assert_allclose(x @ Phi.T + u @ Gam.T, want, rtol=1e-13, atol=1e-15)
+
+
+def test_rk4_step_matrix_is_the_truncated_exponential_series(hybrid_plant: LinearPlant) -> None:
+    # on x' = A x any 4-stage 4th-order method gives I + hA + (hA)^2/2 + (hA)^3/6 + (hA)^4/24
+    A, B = hybrid_plant.A, hybrid_plant.B
+    h = 0.01
+    hA = h * A
+    series = np.eye(A.shape[0]) + hA + hA @ hA / 2 + hA @ hA @ hA / 6 + hA @ hA @ hA @ hA / 24
+    for tab in (GILL, CLASSIC_RK4):
+        Phi, _ = rk_linear_step_matrices(A, B, h, tab)
+        np.testing.assert_allclose(Phi, series, rtol=1e-13, atol=1e-14)
+
+
+def test_exact_matches_cont2discrete_and_expm(hybrid_plant: LinearPlant) -> None:
+    A, B = hybrid_plant.A, hybrid_plant.B
+    n, m = B.shape
+    dt = 0.25
+    Ad, Bd, *_ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method="zoh")
+    Phi, Gam = zoh_matrices(A, B, dt)
+    np.testing.assert_allclose(Phi, Ad, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Gam, Bd, rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(Phi, sla.expm(A * dt), rtol=1e-12, atol=1e-14)
+    # through the propagator: constant input over one period
+    prop = Exact().prepare(hybrid_plant, CLOCK)
+    x0 = np.linspace(-1, 1, n)[None, :] * 1e-3
+    u = np.array([[0.3, -0.2, 0.1]])
+    x1 = prop.propagate(x0, InputProfile.constant(250_000, u), 0)
+    np.testing.assert_allclose(x1[0], Ad @ x0[0] + Bd @ u[0], rtol=1e-12, atol=1e-18)
+
+
+def _pulse_profile(length: int, n_runs: int, rng, step: int) -> InputProfile:
+    """Three pulses per run (columns 0, 1, 2), edges on multiples of ``step`` ticks."""
+    n_edges = length // step
+    s = rng.integers(0, n_edges // 2, size=(n_runs, 3)) * step
+    e = s + rng.integers(0, n_edges // 2, size=(n_runs, 3)) * step
+    amp = rng.uniform(-1.0, 1.0, size=(n_runs, 3))
+    return InputProfile(length, 0.1 * rng.standard_normal((n_runs, 3)), np.arange(3), amp, s, e)
+
+
+def test_exact_superposition_equals_segment_by_segment(hybrid_plant: LinearPlant, rng) -> None:
+    prof = _pulse_profile(250_000, 4, rng, 1000)
+    x0 = 1e-3 * rng.standard_normal((4, hybrid_plant.n_states))
+    sup = Exact().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    seg = Exact(superpose=False).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(sup, seg, rtol=1e-10, atol=1e-15)
+    # each batch row is its own run
+    for i in range(4):
+        one = InputProfile(
+            prof.length, prof.u0[i : i + 1], prof.cols, prof.amp[i : i + 1],
+            prof.start[i : i + 1], prof.stop[i : i + 1],
+        )
+        xi = Exact().prepare(hybrid_plant, CLOCK).propagate(x0[i : i + 1], one, 0)
+        np.testing.assert_allclose(xi[0], sup[i], rtol=1e-10, atol=1e-15)
+
+
+def test_rkgill_cached_powers_equal_stepwise_tableau(hybrid_plant: LinearPlant, rng) -> None:
+    # edges at 1 ms: some fall inside 2 ms steps, which are then split
+    prof = _pulse_profile(250_000, 3, rng, 1000)
+    x0 = 1e-3 * rng.standard_normal((3, hybrid_plant.n_states))
+    fast = RKGill(0.002).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    ref = RKGill(0.002, stepwise=True).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-14)
+
+
+def test_rkgill_converges_at_fourth_order_against_exact(hybrid_plant: LinearPlant, rng) -> None:
+    length = 1_000_000  # 1 s, edges at multiples of 16 ms so every step size sees them on-grid
+    prof = _pulse_profile(length, 1, rng, 16_000)
+    x0 = 1e-3 * rng.standard_normal((1, hybrid_plant.n_states))
+    ref = Exact().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    errs = []
+    steps = [0.016, 0.008, 0.004, 0.002]
+    for h in steps:
+        x = RKGill(h, stepwise=True).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+        errs.append(np.max(np.abs(x - ref)))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 3.8) & (orders < 4.2)), (errs, orders)
+
+
+def test_adaptive_matches_exact(hybrid_plant: LinearPlant, rng) -> None:
+    prof = _pulse_profile(250_000, 2, rng, 1000)
+    x0 = 1e-3 * rng.standard_normal((2, hybrid_plant.n_states))
+    ref = Exact().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    x = Adaptive(rtol=1e-11, atol=1e-15).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(x, ref, rtol=1e-7, atol=1e-12)
+
+
+def test_nonlinear_plant_with_rkgill_and_adaptive() -> None:
+    # pendulum theta'' = -sin(theta) + u, compared between the two integrators
+    def f(t, x, u, p):
+        return np.stack([x[:, 1], -p * np.sin(x[:, 0]) + u[:, 0]], axis=1)
+
+    plant = NonlinearPlant(f, 2, 1, 1.0)
+    prof = InputProfile.constant(1_000_000, np.array([[0.1]]))
+    x0 = np.array([[1.0, 0.0]])
+    a = RKGill(0.001).prepare(plant, CLOCK).propagate(x0, prof, 0)
+    b = Adaptive(rtol=1e-12, atol=1e-14).prepare(plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(a, b, atol=1e-11)
+    with pytest.raises(ParameterError, match="integrator: needs a linear plant"):
+        Exact().prepare(plant, CLOCK)
+
+
+def test_bad_integrator_settings() -> None:
+    with pytest.raises(ParameterError, match="integrator.step"):
+        RKGill(-1.0)
+    with pytest.raises(ParameterError, match="integrator.method"):
+        Adaptive(method="euler")
+    with pytest.raises(ParameterError, match="whole number of clock ticks"):
+        RKGill(0.0025).prepare(LinearPlant(np.zeros((1, 1)), np.zeros((1, 1))), TickClock(1e-3))
