@@ -1,0 +1,62 @@
+"""Flexible spacecraft in hybrid coordinates (ETS-VI preset).
+
+Public API (see docs/spacecraft.md)::
+
+    desc = ets6_description()            # SpacecraftDescription (frozen), preset presets/ets6.toml
+    desc = load_description("my.toml")   # same schema, validated (errors name the TOML key)
+    desc.thrusters, desc.wheels, desc.accelerometers, desc.sensors, desc.pitch_filter,
+    desc.simulation                      # sections the simulator reads
+
+    sys = assemble(desc, gamma_rad)      # HybridModel at paddle angle gamma [rad]
+    sys.M, sys.D, sys.K                  # (20, 20): z = [x (3); theta (3); eta1 (7); eta2 (7)]
+    sys.B_ft                             # (20, 6): G = B_ft @ [F; T] (45); B_force, B_torque
+    sys.A, sys.B_state                   # (40, 40), (40, 6): state x = [z; z']  (46)
+    sys.inertia, sys.inertia_parts       # total inertia used / from parts (18) [kg m^2]
+    sys.eps, sys.delta                   # couplings (35)-(36), body frame, (3, 7) each
+    sys.C                                # direction-cosine matrices C^i(gamma)
+    sys.pacc_map()                       # (6, 20): PACC outputs a = H @ z'' (107) [m/s^2]
+    mass_matrix(desc, gamma_rad)         # M(gamma) only, cheap (time-varying gamma)
+    pacc_acceleration_map(desc, gamma_rad)
+
+    rotational_model(desc, gamma_rad)    # 17-DOF model (47)-(51)
+"""
+
+from __future__ import annotations
+
+from flexctl.spacecraft.assembly import (
+    HybridModel,
+    RotationalModel,
+    assemble,
+    couplings,
+    dcms,
+    inertia_from_parts,
+    mass_matrix,
+    pacc_acceleration_map,
+    rotational_model,
+    skew,
+    total_inertia,
+)
+from flexctl.spacecraft.description import (
+    SpacecraftDescription,
+    ets6_description,
+    load_description,
+    parse_description,
+)
+
+__all__ = [
+    "SpacecraftDescription",
+    "ets6_description",
+    "load_description",
+    "parse_description",
+    "HybridModel",
+    "RotationalModel",
+    "assemble",
+    "couplings",
+    "dcms",
+    "inertia_from_parts",
+    "mass_matrix",
+    "pacc_acceleration_map",
+    "rotational_model",
+    "skew",
+    "total_inertia",
+]

@@ -1,0 +1,397 @@
+"""Hybrid-coordinate model assembly (source eqs. 18, 35-51 and 107).
+
+``z = [x (3); theta (3); eta^1 (n1); eta^2 (n2); ...]`` with x the system CG position [m], theta
+the small attitude angles [rad] and eta^i the cantilever modal coordinates of appendage i
+[kg^0.5 m]. ``M z'' + D z' + K z = G`` with ``G = B_ft [F; T]`` (41)-(45).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl import _validate as v
+from flexctl.errors import ParameterError
+from flexctl.spacecraft.description import SpacecraftDescription
+
+__all__ = [
+    "HybridModel",
+    "RotationalModel",
+    "skew",
+    "dcms",
+    "inertia_from_parts",
+    "total_inertia",
+    "couplings",
+    "mass_matrix",
+    "assemble",
+    "rotational_model",
+    "pacc_acceleration_map",
+]
+
+Array = NDArray[np.float64]
+
+
+def skew(r: Array) -> Array:
+    """Cross-product matrix ``r~`` with ``r~ @ u = r x u``."""
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def _gamma(gamma_rad: float) -> float:
+    return v.finite("gamma_rad", gamma_rad)
+
+
+def dcms(desc: SpacecraftDescription, gamma_rad: float) -> tuple[Array, ...]:
+    """Direction-cosine matrices C^i(gamma) of every appendage, ``{a^i} = C^i {b}``."""
+    g = _gamma(gamma_rad)
+    return tuple(a.dcm(g) for a in desc.appendages)
+
+
+def inertia_from_parts(desc: SpacecraftDescription, gamma_rad: float) -> Array:
+    """Total undeformed inertia about the satellite origin, body frame, by (18) [kg m^2].
+
+    ``I = I0 + sum_i [C^iT I^i C^i + m^i q~*^iT q~*^i]``, ``q*^i = R^i + C^iT r^i``.
+    """
+    g = _gamma(gamma_rad)
+    inertia = np.array(desc.body.inertia, dtype=float)
+    for a in desc.appendages:
+        c = a.dcm(g)
+        q = a.interface_point + c.T @ a.cg_offset
+        inertia += c.T @ a.inertia @ c + a.mass * (float(q @ q) * np.eye(3) - np.outer(q, q))
+    return inertia
+
+
+def _table_correction(desc: SpacecraftDescription, gamma_rad: float) -> Array:
+    """Tabulated-minus-parts inertia, interpolated periodically (linear) in gamma."""
+    tab = desc.inertia_table
+    if tab is None:
+        return np.zeros((3, 3))
+    corr = np.array([tab.inertia[k] - inertia_from_parts(desc, float(tab.angles_rad[k]))
+                     for k in range(tab.angles_rad.size)])
+    if corr.shape[0] == 1:
+        return np.asarray(corr[0])
+    g = math.fmod(gamma_rad, 2 * math.pi) % (2 * math.pi)
+    ang = np.concatenate([tab.angles_rad, [tab.angles_rad[0] + 2 * math.pi]])
+    vals = np.concatenate([corr, corr[:1]])
+    if g < ang[0]:
+        g += 2 * math.pi
+    j = int(np.searchsorted(ang, g, side="right") - 1)
+    j = min(max(j, 0), ang.size - 2)
+    w = (g - ang[j]) / (ang[j + 1] - ang[j])
+    return np.asarray((1 - w) * vals[j] + w * vals[j + 1])
+
+
+def total_inertia(
+    desc: SpacecraftDescription, gamma_rad: float, *, use_inertia_table: bool = True
+) -> Array:
+    """Total inertia used in the model [kg m^2].
+
+    With ``use_inertia_table`` and a tabulated inertia in the description, this is the inertia
+    from parts (18) plus the correction ``table - parts`` taken at the tabulated angles and
+    interpolated periodically (a constant when one angle is tabulated): it equals the table at the
+    tabulated angles and stays continuous in gamma.
+    """
+    g = _gamma(gamma_rad)
+    inertia = inertia_from_parts(desc, g)
+    if use_inertia_table:
+        inertia = inertia + _table_correction(desc, g)
+    return inertia
+
+
+def couplings(desc: SpacecraftDescription, gamma_rad: float) -> tuple[tuple[Array, ...],
+                                                                      tuple[Array, ...]]:
+    """eps^i = C^iT delta0^i and delta^i = R~^i C^iT delta0^i + C^iT delta1^i (35)-(36).
+
+    Returns
+    -------
+    eps, delta : tuple of ndarray, each (3, n_i)
+        Translational [kg^0.5] and rotational [kg^0.5 m] couplings in the body frame.
+    """
+    g = _gamma(gamma_rad)
+    eps, delta = [], []
+    for a in desc.appendages:
+        c = a.dcm(g)
+        e = c.T @ a.modes.translational_coupling
+        eps.append(e)
+        delta.append(skew(a.interface_point) @ e + c.T @ a.modes.rotational_coupling)
+    return tuple(eps), tuple(delta)
+
+
+def _fill_mass(m: float, inertia: Array, eps: tuple[Array, ...], delta: tuple[Array, ...],
+               translation: bool) -> Array:
+    n_el = sum(e.shape[1] for e in eps)
+    r = 6 if translation else 3
+    mm = np.zeros((r + n_el, r + n_el))
+    if translation:
+        mm[:3, :3] = m * np.eye(3)
+    mm[r - 3 : r, r - 3 : r] = inertia
+    k = r
+    for e, d in zip(eps, delta, strict=True):
+        n = e.shape[1]
+        if translation:
+            mm[:3, k : k + n] = e
+            mm[k : k + n, :3] = e.T
+        mm[r - 3 : r, k : k + n] = d
+        mm[k : k + n, r - 3 : r] = d.T
+        mm[k : k + n, k : k + n] = np.eye(n)
+        k += n
+    return mm
+
+
+def mass_matrix(
+    desc: SpacecraftDescription, gamma_rad: float, *, use_inertia_table: bool = True
+) -> Array:
+    """M(gamma) of the full model (41)-(42), shape (6 + n_modes, 6 + n_modes).
+
+    Cheap (no eigen-analysis, no validation of the result) so that a simulator can rebuild it at
+    every step for a time-varying gamma. Units: kg, kg m^2, kg^0.5, kg^0.5 m, 1.
+    """
+    g = _gamma(gamma_rad)
+    eps, delta = couplings(desc, g)
+    inertia = total_inertia(desc, g, use_inertia_table=use_inertia_table)
+    return _fill_mass(desc.total_mass, inertia, eps, delta, translation=True)
+
+
+def _damping_stiffness(desc: SpacecraftDescription, n_rigid: int) -> tuple[Array, Array]:
+    zeta = np.concatenate([a.modes.damping for a in desc.appendages]) if desc.appendages else \
+        np.zeros(0)
+    om = np.concatenate([a.modes.omega for a in desc.appendages]) if desc.appendages else \
+        np.zeros(0)
+    d = np.zeros(n_rigid + om.size)
+    k = np.zeros(n_rigid + om.size)
+    d[n_rigid:] = 2.0 * zeta * om
+    k[n_rigid:] = om**2
+    return np.diag(d), np.diag(k)
+
+
+def _modal_dof_names(desc: SpacecraftDescription) -> list[str]:
+    names = []
+    for a in desc.appendages:
+        for j in range(a.modes.count):
+            names.append(f"eta_{a.name}_{j + 1}")
+    return names
+
+
+@dataclass(frozen=True)
+class HybridModel:
+    """Full hybrid-coordinate model at one appendage angle (41)-(46).
+
+    Attributes
+    ----------
+    gamma_rad : float
+        Appendage angle [rad].
+    mass : float
+        Total mass m [kg].
+    inertia : ndarray (3, 3)
+        Total inertia used in M [kg m^2] (see :func:`total_inertia`).
+    inertia_parts : ndarray (3, 3)
+        Inertia from parts (18) [kg m^2].
+    C : tuple of ndarray (3, 3)
+        Direction-cosine matrices C^i(gamma).
+    eps, delta : tuple of ndarray (3, n_i)
+        Couplings (35)-(36) in the body frame.
+    M, D, K : ndarray (n, n)
+        Mass, damping, stiffness matrices, n = 6 + n_modes.
+    B_ft : ndarray (n, 6)
+        Generalised force ``G = B_ft @ [F; T]`` (45), F [N] and T [N m] in the body frame.
+    dof_names : tuple of str
+        Names of the generalized coordinates.
+    """
+
+    description: SpacecraftDescription
+    gamma_rad: float
+    mass: float
+    inertia: Array
+    inertia_parts: Array
+    C: tuple[Array, ...]
+    eps: tuple[Array, ...]
+    delta: tuple[Array, ...]
+    M: Array
+    D: Array
+    K: Array
+    B_ft: Array
+    dof_names: tuple[str, ...]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalized coordinates."""
+        return int(self.M.shape[0])
+
+    @property
+    def n_rigid(self) -> int:
+        """Number of rigid-body coordinates (6: x and theta)."""
+        return 6
+
+    @property
+    def B_force(self) -> Array:
+        """Columns of :attr:`B_ft` for the body force F [N], shape (n, 3)."""
+        return self.B_ft[:, :3]
+
+    @property
+    def B_torque(self) -> Array:
+        """Columns of :attr:`B_ft` for the body torque T [N m], shape (n, 3)."""
+        return self.B_ft[:, 3:]
+
+    @property
+    def G_matrix(self) -> Array:
+        """Alias of :attr:`B_ft`: G = G_matrix @ [F; T] (45)."""
+        return self.B_ft
+
+    @property
+    def A(self) -> Array:
+        """System matrix A = [[0, U], [-M^-1 K, -M^-1 D]] (46), shape (2n, 2n)."""
+        n = self.n_dof
+        mk = np.linalg.solve(self.M, np.hstack([self.K, self.D]))
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
+
+    @property
+    def B_state(self) -> Array:
+        """State input matrix [0; M^-1 B_ft] for u = [F; T], shape (2n, 6)."""
+        n = self.n_dof
+        return np.vstack([np.zeros((n, 6)), np.linalg.solve(self.M, self.B_ft)])
+
+    def slices(self) -> dict[str, slice]:
+        """Index ranges of ``x``, ``theta`` and each appendage's modal coordinates in z."""
+        out = {"x": slice(0, 3), "theta": slice(3, 6)}
+        k = 6
+        for a in self.description.appendages:
+            out[a.name] = slice(k, k + a.modes.count)
+            k += a.modes.count
+        return out
+
+    def translation_map(self) -> Array:
+        """Body translation x from the rigid coordinates [x; theta], shape (3, 6)."""
+        return np.hstack([np.eye(3), np.zeros((3, 3))])
+
+    def rotation_map(self) -> Array:
+        """Body rotation theta from the rigid coordinates [x; theta], shape (3, 6)."""
+        return np.hstack([np.zeros((3, 3)), np.eye(3)])
+
+    def pacc_map(self) -> Array:
+        """PACC outputs linear in z'': ``a = H @ z''`` (107), shape (n_acc, n) [m/s^2]."""
+        return pacc_acceleration_map(self.description, self.gamma_rad, self.C)
+
+
+def assemble(
+    desc: SpacecraftDescription, gamma_rad: float, *, use_inertia_table: bool = True
+) -> HybridModel:
+    """Assemble the full 20-DOF (generally 6 + n_modes) hybrid model at appendage angle gamma.
+
+    Parameters
+    ----------
+    desc : SpacecraftDescription
+    gamma_rad : float
+        Appendage (paddle) angle [rad].
+    use_inertia_table : bool
+        Use the description's tabulated total inertia (see :func:`total_inertia`).
+
+    Raises
+    ------
+    ParameterError
+        If the mass matrix is not symmetric positive definite at this angle.
+    """
+    g = _gamma(gamma_rad)
+    c = dcms(desc, g)
+    eps, delta = couplings(desc, g)
+    parts = inertia_from_parts(desc, g)
+    inertia = parts + (_table_correction(desc, g) if use_inertia_table else 0.0)
+    m = desc.total_mass
+    mm = _fill_mass(m, inertia, eps, delta, translation=True)
+    try:
+        np.linalg.cholesky(mm)
+    except np.linalg.LinAlgError:
+        raise ParameterError(
+            "mass matrix M(gamma)", math.degrees(g), "must be symmetric positive definite "
+            "(couplings too large for the masses/inertia at this angle, deg)"
+        ) from None
+    dd, kk = _damping_stiffness(desc, 6)
+    b = np.zeros((mm.shape[0], 6))
+    b[:6, :6] = np.eye(6)
+    names = ("x_1", "x_2", "x_3", "theta_roll", "theta_pitch", "theta_yaw",
+             *_modal_dof_names(desc))
+    return HybridModel(desc, g, m, inertia, parts, c, eps, delta, mm, dd, kk, b, names)
+
+
+@dataclass(frozen=True)
+class RotationalModel:
+    """17-DOF rotational model (47)-(51): ``z* = [theta; eta^1; eta^2]``, translation dropped.
+
+    Attributes as :class:`HybridModel` (``B_t`` maps the body torque T [N m]).
+    """
+
+    description: SpacecraftDescription
+    gamma_rad: float
+    inertia: Array
+    delta: tuple[Array, ...]
+    M: Array
+    D: Array
+    K: Array
+    B_t: Array
+    dof_names: tuple[str, ...]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalized coordinates."""
+        return int(self.M.shape[0])
+
+    @property
+    def n_rigid(self) -> int:
+        """Number of rigid-body coordinates (3: theta)."""
+        return 3
+
+    @property
+    def A(self) -> Array:
+        """System matrix (51)."""
+        n = self.n_dof
+        mk = np.linalg.solve(self.M, np.hstack([self.K, self.D]))
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
+
+    def translation_map(self) -> Array:
+        """No translation in this model: zeros (3, 3)."""
+        return np.zeros((3, 3))
+
+    def rotation_map(self) -> Array:
+        """theta = rigid coordinates, identity (3, 3)."""
+        return np.eye(3)
+
+
+def rotational_model(
+    desc: SpacecraftDescription, gamma_rad: float, *, use_inertia_table: bool = True
+) -> RotationalModel:
+    """The rotational model (47)-(51) at appendage angle gamma [rad]."""
+    g = _gamma(gamma_rad)
+    eps, delta = couplings(desc, g)
+    inertia = total_inertia(desc, g, use_inertia_table=use_inertia_table)
+    mm = _fill_mass(desc.total_mass, inertia, eps, delta, translation=False)
+    dd, kk = _damping_stiffness(desc, 3)
+    b = np.zeros((mm.shape[0], 3))
+    b[:3, :3] = np.eye(3)
+    names = ("theta_roll", "theta_pitch", "theta_yaw", *_modal_dof_names(desc))
+    return RotationalModel(desc, g, inertia, delta, mm, dd, kk, b, names)
+
+
+def pacc_acceleration_map(
+    desc: SpacecraftDescription, gamma_rad: float, C: tuple[Array, ...] | None = None
+) -> Array:
+    """Accelerometer outputs as a linear function of z'' (107), shape (n_acc, 6 + n_modes).
+
+    For unit n on appendage i: ``a^n = s^nT [C^i x'' + C^i (theta'' x (R^i + C^iT (r^i + p^n)))
+    + phi^in eta^i'']`` [m/s^2]; with ``theta'' x v = -v~ theta''`` it is linear in z''.
+    """
+    g = _gamma(gamma_rad)
+    cs = C if C is not None else dcms(desc, g)
+    index = {a.name: k for k, a in enumerate(desc.appendages)}
+    offsets = np.cumsum([6] + [a.modes.count for a in desc.appendages])
+    h = np.zeros((len(desc.accelerometers), 6 + desc.n_modes))
+    for row, acc in enumerate(desc.accelerometers):
+        k = index[acc.mount]
+        a = desc.appendages[k]
+        c = cs[k]
+        lever = a.interface_point + c.T @ (a.cg_offset + acc.position)
+        s = acc.sensitive_axis
+        h[row, 0:3] = s @ c
+        h[row, 3:6] = -(s @ c) @ skew(lever)
+        h[row, offsets[k] : offsets[k] + a.modes.count] = s @ acc.mode_shape
+    return h
