@@ -187,6 +187,29 @@ class ThrusterParams:
             "directions": t["directions"],
             "nominal_force": t.get("nominal_force", 0.95),
             "force_dispersion": t.get("force_dispersion", 0.10),
+            # the description schema calls the lag "delays"; they are first-order time constants
+            "rise_time_s": t.get("rise_delay_s", 0.0),
+            "fall_time_s": t.get("fall_delay_s", 0.0),
+        }
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    @classmethod
+    def from_description(cls, thrusters: Any, **overrides: Any) -> ThrusterParams:
+        """Build from a validated ``flexctl.spacecraft`` ``Thrusters`` record (duck-typed:
+        ``positions``, ``directions``, ``nominal_force``, ``force_dispersion``, ``axis_of``,
+        ``rise_delay_s``, ``fall_delay_s``). Its rise/fall "delays" are used as the first-order
+        lag time constants."""
+        if tuple(thrusters.axis_of) != _AXES:
+            raise ParameterError("thrusters.axis_of", thrusters.axis_of,
+                                 "must be " + ", ".join(_AXES))
+        kwargs: dict[str, Any] = {
+            "positions": thrusters.positions,
+            "directions": thrusters.directions,
+            "nominal_force": thrusters.nominal_force,
+            "force_dispersion": thrusters.force_dispersion,
+            "rise_time_s": thrusters.rise_delay_s,
+            "fall_time_s": thrusters.fall_delay_s,
         }
         kwargs.update(overrides)
         return cls(**kwargs)
@@ -274,6 +297,30 @@ class PwmParams:
                 raise ParameterError("simulation.control_period_s", period,
                                      f"must be a whole number of PWM counts ({count:g} s)")
             kwargs["cycle_counts"] = int(n)
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    @classmethod
+    def from_description(
+        cls, pwm: Any, control_period_s: float = 0.25, **overrides: Any
+    ) -> PwmParams:
+        """Build from a ``flexctl.spacecraft`` ``ThrusterPWM`` record (duck-typed: ``count_ms``,
+        ``even_counts_only``, ``min_counts``, ``max_counts``, ``torque_at_max_counts``) and the
+        control period [s]."""
+        count_s = v.positive("thrusters.pwm.count_ms", pwm.count_ms) * 1e-3
+        period = v.positive("simulation.control_period_s", control_period_s)
+        n = round(period / count_s)
+        if abs(n * count_s - period) > 1e-9 * period:
+            raise ParameterError("simulation.control_period_s", period,
+                                 f"must be a whole number of PWM counts ({count_s:g} s)")
+        kwargs: dict[str, Any] = {
+            "count_s": count_s,
+            "even_counts_only": pwm.even_counts_only,
+            "min_counts": pwm.min_counts,
+            "max_counts": pwm.max_counts,
+            "torque_at_max_counts": pwm.torque_at_max_counts,
+            "cycle_counts": int(n),
+        }
         kwargs.update(overrides)
         return cls(**kwargs)
 

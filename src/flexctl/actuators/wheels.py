@@ -207,6 +207,24 @@ class WheelParams:
         kwargs.update(overrides)
         return cls(**kwargs)
 
+    @classmethod
+    def from_description(
+        cls, wheels: Any, control_period_s: float = 0.25, **overrides: Any
+    ) -> WheelParams:
+        """Build from a validated ``flexctl.spacecraft`` ``Wheels`` record (duck-typed, same
+        field names as this class) and the speed-loop period [s]."""
+        if getattr(wheels, "count", N_WHEELS) != N_WHEELS:
+            raise ParameterError("wheels.count", wheels.count, f"must be {N_WHEELS}")
+        kwargs: dict[str, Any] = {
+            name: getattr(wheels, name)
+            for name in ("distribution", "inertia", "speed_loop_gain", "quantizer_counts_per_nm",
+                         "counts_limit", "torque_per_count", "static_friction",
+                         "sliding_friction", "tacho_pulses_per_rev", "max_speed_rpm")
+        }
+        kwargs["control_period_s"] = control_period_s
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
     @property
     def pinv(self) -> NDArray[np.float64]:
         """``H^+``, shape (4, 3)."""
