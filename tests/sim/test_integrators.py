@@ -155,3 +155,17 @@ def test_bad_integrator_settings() -> None:
         Adaptive(method="euler")
     with pytest.raises(ParameterError, match="whole number of clock ticks"):
         RKGill(0.0025).prepare(LinearPlant(np.zeros((1, 1)), np.zeros((1, 1))), TickClock(1e-3))
+
+
+def test_fractional_tick_edges_are_exact(hybrid_plant: LinearPlant, rng) -> None:
+    # an event located between ticks (a wheel's zero crossing) is propagated exactly
+    prof = InputProfile(250_000, np.zeros((1, 3)), [1], [[0.7]], [[12_345.678]], [[250_000.0]])
+    x0 = 1e-3 * rng.standard_normal((1, hybrid_plant.n_states))
+    got = Exact().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    Phi1, _ = zoh_matrices(hybrid_plant.A, hybrid_plant.B, 12_345.678e-6)
+    Phi2, Gam2 = zoh_matrices(hybrid_plant.A, hybrid_plant.B, (250_000 - 12_345.678) * 1e-6)
+    want = Phi2 @ (Phi1 @ x0[0]) + Gam2 @ np.array([0.0, 0.7, 0.0])
+    np.testing.assert_allclose(got[0], want, rtol=1e-10, atol=1e-16)
+    fast = RKGill().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    ref = RKGill(stepwise=True).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-15)

@@ -217,10 +217,12 @@ class Propagator:
         raise NotImplementedError
 
 
-def _segments(profile: InputProfile) -> list[tuple[int, int, FloatArray]]:
-    """(a, b, u) for each piece between consecutive edges (u is (N, m))."""
+def _segments(profile: InputProfile) -> list[tuple[float, float, FloatArray]]:
+    """(a, b, u) for each piece between consecutive edges [ticks] (u is (N, m))."""
     e = profile.edges()
-    return [(int(a), int(b), profile.value_at(int(a))) for a, b in zip(e[:-1], e[1:], strict=True)]
+    return [
+        (float(a), float(b), profile.value_at(float(a))) for a, b in zip(e[:-1], e[1:], strict=True)
+    ]
 
 
 class _LinearSegmentPropagator(Propagator):
@@ -232,7 +234,7 @@ class _LinearSegmentPropagator(Propagator):
         self.clock = clock
         self.cache: dict[Any, tuple[FloatArray, FloatArray]] = {}
 
-    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:  # pragma: no cover
+    def segment(self, a: float, b: float) -> tuple[FloatArray, FloatArray]:  # pragma: no cover
         raise NotImplementedError
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
@@ -249,15 +251,15 @@ class ExactPropagator(_LinearSegmentPropagator):
         super().__init__(plant, clock)
         self.superpose = superpose
 
-    def phi_gamma(self, length: int) -> tuple[FloatArray, FloatArray]:
-        """(Phi, Gamma) over ``length`` ticks (cached)."""
+    def phi_gamma(self, length: float) -> tuple[FloatArray, FloatArray]:
+        """(Phi, Gamma) over ``length`` ticks (cached per distinct length)."""
         hit = self.cache.get(length)
         if hit is None:
             hit = zoh_matrices(self.lin.A, self.lin.B, length * self.clock.tick_s)
             self.cache[length] = hit
         return hit
 
-    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:
+    def segment(self, a: float, b: float) -> tuple[FloatArray, FloatArray]:
         return self.phi_gamma(b - a)
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
@@ -274,7 +276,7 @@ class ExactPropagator(_LinearSegmentPropagator):
             acc = np.zeros(out.shape[1])
             for p in range(P):
                 amp = profile.amp[0, p]
-                s, e = int(profile.start[0, p]), int(profile.stop[0, p])
+                s, e = float(profile.start[0, p]), float(profile.stop[0, p])
                 if amp == 0.0 or s == e:
                     continue
                 c = int(profile.cols[p])
@@ -282,7 +284,7 @@ class ExactPropagator(_LinearSegmentPropagator):
             return out + acc
         lengths = np.concatenate([T - profile.start.ravel(), T - profile.stop.ravel()])
         uniq, inv = np.unique(lengths, return_inverse=True)
-        G = np.stack([self.phi_gamma(int(L))[1][:, profile.cols] for L in uniq])  # (U, n, P)
+        G = np.stack([self.phi_gamma(float(L))[1][:, profile.cols] for L in uniq])  # (U, n, P)
         inv = inv.reshape(2, n_runs, P)
         pidx = np.arange(P)
         diff = G[inv[0], :, pidx] - G[inv[1], :, pidx]  # (N, P, n)
@@ -296,11 +298,11 @@ class RKGillPropagator(_LinearSegmentPropagator):
         super().__init__(plant, clock)
         self.step = step
         self.tableau = tableau
-        self._partial: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._partial: dict[float, tuple[FloatArray, FloatArray]] = {}
         n, m = plant.n_states, plant.n_inputs
         self._pow: list[tuple[FloatArray, FloatArray]] = [(np.eye(n), np.zeros((n, m)))]
 
-    def step_matrices(self, length: int) -> tuple[FloatArray, FloatArray]:
+    def step_matrices(self, length: float) -> tuple[FloatArray, FloatArray]:
         """RK step pair for one step of ``length`` ticks (cached)."""
         hit = self._partial.get(length)
         if hit is None:
@@ -318,7 +320,7 @@ class RKGillPropagator(_LinearSegmentPropagator):
             self._pow.append((Phi1 @ Pk, Phi1 @ Sk + Gam1))
         return self._pow[k]
 
-    def segment(self, a: int, b: int) -> tuple[FloatArray, FloatArray]:
+    def segment(self, a: float, b: float) -> tuple[FloatArray, FloatArray]:
         h = self.step
         key = (a % h, b - a)
         hit = self.cache.get(key)
@@ -333,7 +335,7 @@ class RKGillPropagator(_LinearSegmentPropagator):
             P1, G1 = self.step_matrices(nxt - pos)
             Phi, Gam = P1 @ Phi, P1 @ Gam + G1
             pos = nxt
-        k = (b - pos) // h
+        k = int((b - pos) // h)
         if k:
             Pk, Sk = self.powers(k)
             Phi, Gam = Pk @ Phi, Pk @ Gam + Sk
@@ -358,7 +360,7 @@ class StepwisePropagator(Propagator):
         self.tableau = tableau
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
-        grid = np.arange(0, profile.length + 1, self.step, dtype=np.int64)
+        grid = np.arange(0, profile.length + 1, self.step, dtype=float)
         pts = np.unique(np.concatenate([grid, profile.edges()]))
         edges = profile.edges()
         tick = self.clock.tick_s
@@ -367,7 +369,7 @@ class StepwisePropagator(Propagator):
         for a, b in zip(pts[:-1], pts[1:], strict=True):
             while j + 1 < len(edges) and edges[j + 1] <= a:
                 j += 1
-                u = profile.value_at(int(edges[j]))
+                u = profile.value_at(float(edges[j]))
             x = rk_step(self.plant.f, (t0_ticks + a) * tick, x, u, (b - a) * tick, self.tableau)
         return x
 

@@ -4,8 +4,10 @@ Over a period of ``length`` ticks the input of run ``i`` is::
 
     u_i(t) = u0[i] + sum_p amp[i, p] * e_{cols[p]} * 1[start[i, p] <= t < stop[i, p]]
 
-with ``t`` in ticks from the period start. Any piecewise-constant input with integer-tick edges
-has this form: a thruster pulse is one pulse from 0 to its width; a change of a wheel's friction
+with ``t`` in ticks from the period start. Edges are tick counts held as floats: whole ticks for
+scheduled edges (PWM at 1 ms = 1000 ticks), fractional ticks for events located exactly (a
+wheel's zero crossing), so nothing is rounded to the grid. Any piecewise-constant input has this
+form: a thruster pulse is one pulse from 0 to its width; a change of a wheel's friction
 torque at tick ``tau`` is a pulse from ``tau`` to the end of the period. Pulse edges differ per run
 (leading batch axis), which lets a batch of runs with different PWM widths share one propagation.
 """
@@ -36,16 +38,17 @@ class InputProfile:
         Input column each pulse acts on.
     amp : ndarray, shape (N, P)
         Pulse amplitudes (input units).
-    start, stop : ndarray of int, shape (N, P)
-        Pulse edges [ticks from the period start], ``0 <= start <= stop <= length``.
+    start, stop : ndarray, shape (N, P)
+        Pulse edges [ticks from the period start, may be fractional],
+        ``0 <= start <= stop <= length``.
     """
 
     length: int
     u0: NDArray[np.float64]
     cols: NDArray[np.int64]
     amp: NDArray[np.float64]
-    start: NDArray[np.int64]
-    stop: NDArray[np.int64]
+    start: NDArray[np.float64]
+    stop: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         if isinstance(self.length, bool) or int(self.length) != self.length or self.length < 1:
@@ -56,8 +59,8 @@ class InputProfile:
         cols = np.asarray(self.cols, dtype=np.int64).reshape(-1)
         n_runs, p = u0.shape[0], cols.shape[0]
         amp = np.asarray(self.amp, dtype=float)
-        start = np.asarray(self.start, dtype=np.int64)
-        stop = np.asarray(self.stop, dtype=np.int64)
+        start = np.asarray(self.start, dtype=float)
+        stop = np.asarray(self.stop, dtype=float)
         for name, arr in (("amp", amp), ("start", start), ("stop", stop)):
             if arr.shape != (n_runs, p):
                 rule = f"must have shape ({n_runs}, {p})"
@@ -70,8 +73,9 @@ class InputProfile:
                 raise ParameterError(
                     "profile.start/stop", "edges", f"need 0 <= start <= stop <= {self.length}"
                 )
-        if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(amp))):
-            raise ParameterError("profile.u0/amp", "values", "must be finite")
+        if not (np.all(np.isfinite(u0)) and np.all(np.isfinite(amp))
+                and np.all(np.isfinite(start)) and np.all(np.isfinite(stop))):
+            raise ParameterError("profile", "values", "u0, amp and edges must be finite")
         object.__setattr__(self, "length", int(self.length))
         object.__setattr__(self, "u0", u0)
         object.__setattr__(self, "cols", cols)
@@ -84,21 +88,21 @@ class InputProfile:
         """A profile without pulses (input ``u0`` held over the period)."""
         u0 = np.atleast_2d(np.asarray(u0, dtype=float))
         n = u0.shape[0]
-        empty_i = np.zeros((n, 0), dtype=np.int64)
-        return cls(length, u0, np.zeros(0, dtype=np.int64), np.zeros((n, 0)), empty_i, empty_i)
+        empty = np.zeros((n, 0))
+        return cls(length, u0, np.zeros(0, dtype=np.int64), empty, empty, empty)
 
     @property
     def n_runs(self) -> int:
         """Batch size N."""
         return int(self.u0.shape[0])
 
-    def edges(self) -> NDArray[np.int64]:
-        """Sorted distinct edge instants over the whole batch, including 0 and ``length``."""
+    def edges(self) -> NDArray[np.float64]:
+        """Sorted distinct edges [ticks] over the whole batch, including 0 and ``length``."""
         return np.unique(
-            np.concatenate([[0, self.length], self.start.ravel(), self.stop.ravel()])
-        ).astype(np.int64)
+            np.concatenate([[0.0, float(self.length)], self.start.ravel(), self.stop.ravel()])
+        )
 
-    def value_at(self, tick: int) -> NDArray[np.float64]:
+    def value_at(self, tick: float) -> NDArray[np.float64]:
         """Input (N, m) held on ``[tick, next edge)``."""
         u = self.u0.copy()
         if self.cols.size:
