@@ -1,0 +1,208 @@
+"""The closed-loop characteristic equation ``chi(s, K) = D(s) + K N(s) = 0`` in native form.
+
+Two evaluators share one interface:
+
+* :class:`CoefficientEquation` (transfer-function input): D and N from their coefficients
+  (Horner), roots seeded by the eigenvalues of the companion matrix of ``D + K N`` (LAPACK
+  balances it);
+* :class:`FactoredEquation` (zero/pole/gain or state-space input): ``D = prod(s - p)``,
+  ``N = k prod(s - z)``, roots seeded by the eigenvalues of the closed-loop matrix
+  ``A - K/(1 + K d) b c`` of the state-space model given (or of a series-cascade realisation of
+  the zero/pole/gain data).
+
+The conditioning rule: the characteristic equation is always evaluated, and Newton-polished, in the
+form the user's numbers define exactly; seeds come from eigenvalues of a closed-loop state-space
+matrix whenever a realisation other than the companion form is available (state-space or
+zero/pole/gain input), because the roots of expanded polynomial coefficients of a high-order loop
+with lightly damped modes are far more sensitive than the eigenvalues of a physical or cascade
+realisation. Only for coefficient input, where the coefficients *are* the data, is the companion
+matrix used.
+
+Relative residual of a root ``r`` at gain ``K`` (the accuracy measure of the engine):
+
+* coefficient form: ``|D(r) + K N(r)| / (sum |d_i| |r|^i + |K| sum |n_i| |r|^i)``, the
+  componentwise backward error in the coefficients;
+* factored form: ``|D(r) + K N(r)| / (|D(r)| + |K| |N(r)|)`` with D and N evaluated as products,
+  i.e. the relative error of the loop equation ``K L(r) = -1``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl.lti.convert import SisoSystem
+
+__all__ = ["CharEquation", "CoefficientEquation", "FactoredEquation", "char_equation"]
+
+CArr = NDArray[np.complex128]
+FArr = NDArray[np.float64]
+
+
+class CharEquation(Protocol):
+    """Interface of the characteristic-equation evaluators."""
+
+    n: int
+    poles: CArr
+    zeros: CArr
+
+    def derivs(self, s: CArr) -> tuple[CArr, CArr, CArr, CArr, CArr, CArr]:
+        """Return ``D, D', D'', N, N', N''`` at ``s``."""
+        ...
+
+    def seed_roots(self, gains: FArr) -> CArr:
+        """Eigenvalue estimates of the closed-loop roots, shape ``(len(gains), n)``."""
+        ...
+
+    def residual(self, r: CArr, gains: FArr) -> FArr:
+        """Relative residual of roots ``r`` (shape ``(M, n)``) at ``gains`` (shape ``(M,)``)."""
+        ...
+
+    def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
+        """``h = N'/N - D'/D`` (zero at breakaway points) and ``h'``."""
+        ...
+
+
+def _horner3(c: FArr, s: CArr) -> tuple[CArr, CArr, CArr]:
+    p = np.zeros_like(s)
+    dp = np.zeros_like(s)
+    ddp = np.zeros_like(s)
+    for a in c:
+        ddp = ddp * s + 2.0 * dp
+        dp = dp * s + p
+        p = p * s + a
+    return p, dp, ddp
+
+
+def _abs_eval(c: FArr, x: FArr) -> FArr:
+    out = np.zeros_like(x)
+    for a in np.abs(c):
+        out = out * x + a
+    return out
+
+
+class CoefficientEquation:
+    """``D + K N`` from polynomial coefficients (highest power first, ``den[0] = 1``)."""
+
+    def __init__(self, sys: SisoSystem) -> None:
+        self.den = np.asarray(sys.den, float)
+        self.num = np.asarray(sys.num, float)
+        self.n = self.den.size - 1
+        self.num_pad = np.concatenate([np.zeros(self.den.size - self.num.size), self.num])
+        self.poles = np.asarray(sys.poles, complex)
+        self.zeros = np.asarray(sys.zeros, complex)
+
+    def derivs(self, s: CArr) -> tuple[CArr, CArr, CArr, CArr, CArr, CArr]:
+        s = np.asarray(s, complex)
+        d, dd, ddd = _horner3(self.den, s)
+        n, dn, ddn = _horner3(self.num, s)
+        return d, dd, ddd, n, dn, ddn
+
+    def f_df(self, r: CArr, k: FArr) -> tuple[CArr, CArr]:
+        """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1)."""
+        c = self.den[None, :] + k * self.num_pad[None, :]
+        p = np.zeros_like(r)
+        dp = np.zeros_like(r)
+        for i in range(c.shape[1]):
+            dp = dp * r + p
+            p = p * r + c[:, i : i + 1]
+        return p, dp
+
+    def seed_roots(self, gains: FArr) -> CArr:
+        g = np.asarray(gains, float)
+        c = self.den[None, :] + g[:, None] * self.num_pad[None, :]
+        c = c / c[:, :1]
+        m = g.size
+        comp = np.zeros((m, self.n, self.n))
+        comp[:, 0, :] = -c[:, 1:]
+        if self.n > 1:
+            idx = np.arange(self.n - 1)
+            comp[:, idx + 1, idx] = 1.0
+        return np.asarray(np.linalg.eigvals(comp), complex)
+
+    def residual(self, r: CArr, gains: FArr) -> FArr:
+        k = np.asarray(gains, float)[:, None]
+        f, _ = self.f_df(r, k)
+        ar = np.abs(r)
+        scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
+        return np.asarray(np.abs(f) / np.where(scale > 0, scale, 1.0))
+
+    def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
+        d, dd, ddd, n, dn, ddn = self.derivs(s)
+        h = dn / n - dd / d
+        hp = (ddn * n - dn**2) / n**2 - (ddd * d - dd**2) / d**2
+        return h, hp
+
+
+def _prod_derivs(s: CArr, roots: CArr) -> tuple[CArr, CArr, CArr]:
+    """``P, P', P''`` of ``P(s) = prod(s - roots)`` without divisions (valid at the roots)."""
+    s = np.asarray(s, complex)
+    if roots.size == 0:
+        one = np.ones_like(s)
+        return one, np.zeros_like(s), np.zeros_like(s)
+    p = np.ones_like(s)
+    dp = np.zeros_like(s)
+    ddp = np.zeros_like(s)
+    for a in roots:
+        x = s - a
+        ddp = ddp * x + 2.0 * dp
+        dp = dp * x + p
+        p = p * x
+    return p, dp, ddp
+
+
+class FactoredEquation:
+    """``D + K N`` with ``D = prod(s - p)`` and ``N = k prod(s - z)``; seeds from ``A - K b c``."""
+
+    def __init__(self, sys: SisoSystem) -> None:
+        assert sys.ss is not None
+        self.poles = np.asarray(sys.poles, complex)
+        self.zeros = np.asarray(sys.zeros, complex)
+        self.k = float(sys.gain)
+        self.n = self.poles.size
+        a, b, c, d = sys.ss
+        self.a = np.asarray(a, float)
+        self.bc = np.asarray(b, float) @ np.asarray(c, float)
+        self.d = float(np.asarray(d).ravel()[0])
+
+    def derivs(self, s: CArr) -> tuple[CArr, CArr, CArr, CArr, CArr, CArr]:
+        d, dd, ddd = _prod_derivs(s, self.poles)
+        n, dn, ddn = _prod_derivs(s, self.zeros)
+        return d, dd, ddd, self.k * n, self.k * dn, self.k * ddn
+
+    def f_df(self, r: CArr, k: FArr) -> tuple[CArr, CArr]:
+        d, dd, _ = _prod_derivs(r, self.poles)
+        n, dn, _ = _prod_derivs(r, self.zeros)
+        return d + k * self.k * n, dd + k * self.k * dn
+
+    def seed_roots(self, gains: FArr) -> CArr:
+        g = np.asarray(gains, float)
+        fac = g / (1.0 + g * self.d)
+        mats = self.a[None, :, :] - fac[:, None, None] * self.bc[None, :, :]
+        return np.asarray(np.linalg.eigvals(mats), complex)
+
+    def residual(self, r: CArr, gains: FArr) -> FArr:
+        k = np.asarray(gains, float)[:, None]
+        d = np.prod(r[..., None] - self.poles, axis=-1)
+        n = self.k * np.prod(r[..., None] - self.zeros, axis=-1) if self.zeros.size else (
+            self.k * np.ones_like(r)
+        )
+        scale = np.abs(d) + np.abs(k * n)
+        return np.asarray(np.abs(d + k * n) / np.where(scale > 0, scale, 1.0))
+
+    def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
+        s = np.asarray(s, complex)
+        dz = s[..., None] - self.zeros
+        dp = s[..., None] - self.poles
+        h = np.sum(1.0 / dz, axis=-1) - np.sum(1.0 / dp, axis=-1)
+        hp = -np.sum(1.0 / dz**2, axis=-1) + np.sum(1.0 / dp**2, axis=-1)
+        return h, hp
+
+
+def char_equation(sys: SisoSystem) -> CoefficientEquation | FactoredEquation:
+    """Pick the evaluator for ``sys`` by the conditioning rule (see the module docstring)."""
+    if sys.source == "tf" or sys.ss is None:
+        return CoefficientEquation(sys)
+    return FactoredEquation(sys)

@@ -1,0 +1,233 @@
+"""Adaptive continuation of the roots of a one-parameter family, with optimal branch matching.
+
+This is the generic kernel shared by the gain locus (:mod:`flexctl.rlocus.engine`) and the
+parameter locus (:mod:`flexctl.rlocus.parameter`). It works on a sorted grid of parameter values
+and refines it until the continuity criterion holds:
+
+* every sample's roots come from a *root provider* (eigenvalue seeds + Newton polish, or
+  Newton from interpolated guesses with an eigenvalue fallback);
+* consecutive samples are matched by an optimal assignment (``linear_sum_assignment``) between
+  the predicted roots of sample k (first-order predictor when a derivative is available) and the
+  roots of sample k + 1; when each predicted root's nearest neighbour is distinct, that choice is
+  already the optimal assignment and the solver is skipped;
+* the *local scale* of root ``r`` at a sample is its distance to the nearest other closed-loop
+  root or feature point (open-loop pole, zero, breakaway point), ignoring points it coincides with
+  (distance <= 1e-7 of the problem scale: a root sitting on its starting pole, or a double root at
+  a breakaway point); the scale of a segment is the larger of its two endpoint scales (away from
+  coincidences the two differ by a few per cent);
+* a segment whose largest displacement exceeds ``max_rel_step`` times its local scale is split,
+  with enough new points for the ratio to drop below 1 if the path were straight; this repeats
+  until no segment violates the rule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+
+__all__ = ["RootProvider", "ContinuationResult", "continue_roots", "local_scales", "match"]
+
+CArr = NDArray[np.complex128]
+FArr = NDArray[np.float64]
+
+
+@dataclass
+class RootProvider:
+    """Callbacks the continuation needs.
+
+    Attributes
+    ----------
+    seeds : callable (M,) -> (M, n)
+        Polished roots from scratch (eigenvalues + Newton).
+    refine : callable ((M, n) guesses, (M,) params) -> ((M, n) roots, (M,) ok)
+        Polished roots from guesses; ``ok`` False where the caller must fall back to ``seeds``.
+    residual : callable ((M, n), (M,)) -> (M, n)
+        Relative residuals.
+    velocity : callable or None
+        ``dr/dp`` at roots ``(M, n)`` and params ``(M,)``; None for a zero-order predictor.
+    features : ndarray of complex
+        Fixed feature points for the local scale (poles, zeros, breakaway points).
+    scale : float
+        Problem scale for the coincidence tolerance (rad/s).
+    """
+
+    seeds: Callable[[FArr], CArr]
+    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_]]]
+    residual: Callable[[CArr, FArr], FArr]
+    velocity: Callable[[CArr, FArr], CArr] | None
+    features: CArr
+    scale: float
+
+
+@dataclass
+class ContinuationResult:
+    """Ordered samples: ``params`` (N,), ``roots`` (N, n), ``residuals`` (N,), step ratio."""
+
+    params: FArr
+    roots: CArr
+    residuals: FArr
+    max_step_ratio: float
+    converged: bool
+
+
+def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
+    """Local scale of each root in each row of ``r`` (M, n): see the module docstring."""
+    tol = 1e-7 * np.maximum(scale, np.abs(r))
+    tol = np.where(tol > 0, tol, 1e-300)
+    d_rr = np.abs(r[:, :, None] - r[:, None, :])
+    d_rr = np.where(d_rr > tol[:, :, None], d_rr, np.inf)
+    best = np.min(d_rr, axis=2)
+    if features.size:
+        d_rf = np.abs(r[:, :, None] - features[None, None, :])
+        d_rf = np.where(d_rf > tol[:, :, None], d_rf, np.inf)
+        best = np.minimum(best, np.min(d_rf, axis=2))
+    return np.asarray(best)
+
+
+def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
+    """Optimal assignment per row: ``perm[s, i]`` = index in ``nxt[s]`` matched to ``pred[s, i]``.
+    """
+    cost = np.abs(pred[:, :, None] - nxt[:, None, :])
+    am = np.argmin(cost, axis=2)
+    n = pred.shape[1]
+    good = np.all(np.sort(am, axis=1) == np.arange(n)[None, :], axis=1)
+    for s in np.flatnonzero(~good):
+        _, cols = linear_sum_assignment(cost[s])
+        am[s] = cols
+    return np.asarray(am)
+
+
+def _predict(
+    prov: RootProvider, r: CArr, p0: FArr, p1: FArr, vel: CArr | None, sc: FArr
+) -> CArr:
+    if vel is None:
+        return r
+    step = vel * (p1 - p0)[:, None]
+    ok = np.isfinite(step) & (np.abs(step) <= 0.5 * sc)
+    return np.where(ok, r + np.where(ok, step, 0), r)
+
+
+def _segment_data(
+    prov: RootProvider, g: FArr, r: CArr, sc: FArr, vel: CArr | None, idx: NDArray[np.intp],
+) -> tuple[NDArray[np.intp], FArr]:
+    """Matching and step ratio of segments ``idx`` (segment k joins samples k and k+1)."""
+    v = None if vel is None else vel[idx]
+    pred = _predict(prov, r[idx], g[idx], g[idx + 1], v, sc[idx])
+    perm = match(pred, r[idx + 1])
+    nxt = np.take_along_axis(r[idx + 1], perm, axis=1)
+    disp = np.abs(nxt - r[idx])
+    sc_next = np.take_along_axis(sc[idx + 1], perm, axis=1)
+    seg_scale = np.maximum(sc[idx], sc_next)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(seg_scale), disp / seg_scale, 0.0)
+        ratio = np.where(disp == 0, 0.0, ratio)
+    return perm, np.max(ratio, axis=1)
+
+
+def _new_points(a: float, b: float, m: int, geometric: bool) -> FArr:
+    t = np.arange(1, m + 1) / (m + 1)
+    if geometric and a > 0 and b > 0 and b / a > 1.2:
+        return np.asarray(a * (b / a) ** t)
+    if geometric and a < 0 and b < 0 and a / b > 1.2:
+        return np.asarray(a * (b / a) ** t)
+    return np.asarray(a + (b - a) * t)
+
+
+def continue_roots(
+    prov: RootProvider,
+    grid: FArr,
+    *,
+    max_rel_step: float = 0.02,
+    max_points: int = 40000,
+    max_passes: int = 60,
+    geometric: bool = True,
+) -> ContinuationResult:
+    """Run the adaptive continuation on the sorted parameter ``grid``; see the module docstring."""
+    g = np.asarray(grid, float)
+    r = prov.seeds(g)
+    converged = False
+    sc = local_scales(r, prov.features, prov.scale)
+    vel = None if prov.velocity is None else prov.velocity(r, g)
+    perm, ratio = _segment_data(prov, g, r, sc, vel, np.arange(g.size - 1))
+    ratio = ratio / max_rel_step
+    for _ in range(max_passes):
+        bad = np.flatnonzero(ratio > 1.0)
+        if bad.size == 0:
+            converged = True
+            break
+        if g.size >= max_points:
+            break
+        counts = np.minimum(np.ceil(ratio[bad] * 1.1).astype(int), 200)
+        new_g_parts = []
+        new_guess_parts = []
+        for kk, m in zip(bad, counts, strict=True):
+            k = int(kk)
+            pts = _new_points(float(g[k]), float(g[k + 1]), int(m), geometric)
+            pts = pts[(pts > min(g[k], g[k + 1])) & (pts < max(g[k], g[k + 1]))]
+            pts = np.unique(pts)
+            if pts.size == 0:
+                continue
+            a = r[k]
+            b = r[k + 1][perm[k]]
+            t = (pts - g[k]) / (g[k + 1] - g[k])
+            new_g_parts.append(pts)
+            new_guess_parts.append(a[None, :] + t[:, None] * (b - a)[None, :])
+        if not new_g_parts:
+            break
+        ng = np.concatenate(new_g_parts)
+        guess = np.concatenate(new_guess_parts)
+        nr, ok = prov.refine(guess, ng)
+        if not np.all(ok):
+            fb = np.flatnonzero(~ok)
+            seeded = prov.seeds(ng[fb])
+            pm = match(guess[fb], seeded)
+            nr[fb] = np.take_along_axis(seeded, pm, axis=1)
+        nsc = local_scales(nr, prov.features, prov.scale)
+        nvel = None if prov.velocity is None else prov.velocity(nr, ng)
+        # merge
+        allg = np.concatenate([g, ng])
+        order = np.argsort(allg, kind="stable")
+        g = allg[order]
+        r = np.concatenate([r, nr])[order]
+        sc = np.concatenate([sc, nsc])[order]
+        if vel is not None and nvel is not None:
+            vel = np.concatenate([vel, nvel])[order]
+        is_new = np.concatenate([np.zeros(order.size - ng.size, bool), np.ones(ng.size, bool)])
+        is_new = is_new[order]
+        # old segment data carried over where both ends are old and adjacent in the new grid
+        old_pos = np.flatnonzero(~is_new)
+        old_perm = np.empty((g.size - 1, r.shape[1]), dtype=np.intp)
+        old_ratio = np.zeros(g.size - 1)
+        seg_new = is_new[:-1] | is_new[1:]
+        keep = np.flatnonzero(~seg_new)
+        # segment index in the old grid for a kept segment starting at new position i
+        old_index = np.cumsum(~is_new) - 1
+        old_perm[keep] = perm[old_index[keep]]
+        old_ratio[keep] = ratio[old_index[keep]]
+        recompute = np.flatnonzero(seg_new)
+        if recompute.size:
+            pm, rt = _segment_data(prov, g, r, sc, vel, recompute)
+            old_perm[recompute] = pm
+            old_ratio[recompute] = rt / max_rel_step
+        perm, ratio = old_perm, old_ratio
+        del old_pos
+    # compose the matchings into continuous branches
+    n = r.shape[1]
+    ordered = np.empty_like(r)
+    cur = np.arange(n)
+    ordered[0] = r[0]
+    for k in range(g.size - 1):
+        cur = perm[k][cur]
+        ordered[k + 1] = r[k + 1][cur]
+    res = np.max(prov.residual(ordered, g), axis=1) if n else np.zeros(g.size)
+    return ContinuationResult(
+        params=g,
+        roots=ordered,
+        residuals=res,
+        max_step_ratio=float(np.max(ratio, initial=0.0) * max_rel_step),
+        converged=converged,
+    )

@@ -1,0 +1,314 @@
+"""The gain root locus: :func:`root_locus_map`.
+
+Algorithm (details in ``docs/rlocus.md``):
+
+1. normalise the input (:func:`flexctl.lti.convert.as_siso`) and pick the characteristic-equation
+   evaluator by the conditioning rule (:mod:`flexctl.rlocus.chareq`);
+2. compute the exact special points (:mod:`flexctl.rlocus.special`);
+3. choose the end gain: the smallest tried gain (factors of 4) at which every branch is within
+   ``end_tol`` (1 %) of its end: ``|r - z| <= end_tol * l_z`` for a branch ending at zero ``z``
+   (``l_z`` = distance from ``z`` to the nearest other pole or zero), or, for a branch going to
+   infinity, outside the disc around the centroid holding all poles and zeros and within
+   ``end_tol`` of its asymptote (distance to the asymptote ray over distance to the centroid);
+4. seed the gain grid with 0, the end gain, the special gains (breakaway, crossing) exactly, and
+   geometric clusters around the characteristic gain of every pole and zero (the gain at which a
+   root leaving a pole has moved by the local pole/zero gap, or the one arriving at a zero is
+   within that gap) -- this is the extra refinement at lightly damped dipoles, measured against
+   their own gap;
+5. run the adaptive continuation (:mod:`flexctl.rlocus.continuation`): predictor
+   ``dr/dK = -N(r) / (D'(r) + K N'(r))``, corrector Newton on the characteristic equation (with an
+   eigenvalue fallback), optimal assignment matching, and splitting of every segment in which a
+   root moves more than ``max_rel_step`` (2 %) of its local scale.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+
+from flexctl._validate import finite, positive
+from flexctl.errors import ParameterError
+from flexctl.lti.convert import SisoSystem, as_siso
+from flexctl.rlocus import special
+from flexctl.rlocus.chareq import CoefficientEquation, FactoredEquation, char_equation
+from flexctl.rlocus.continuation import RootProvider, continue_roots
+from flexctl.rlocus.data import Asymptotes, Crossing, RootLocusData, SpecialPoint
+
+__all__ = ["root_locus_map", "polish_roots", "gain_scale"]
+
+CArr = NDArray[np.complex128]
+FArr = NDArray[np.float64]
+Eq = CoefficientEquation | FactoredEquation
+
+_RES_OK = 1e-11
+
+
+def polish_roots(eq: Eq, r: CArr, gains: FArr, iters: int = 6) -> tuple[CArr, FArr]:
+    """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,); return roots, residuals.
+
+    A Newton step is accepted only where it lowers the relative residual, and it is limited to a
+    quarter of the distance to the nearest other root, so a root cannot jump to a neighbour.
+    """
+    r = np.array(r, dtype=complex, copy=True)
+    k = np.asarray(gains, float)[:, None]
+    res = eq.residual(r, k[:, 0])
+    n = r.shape[1]
+    if n > 1:
+        d = np.abs(r[:, :, None] - r[:, None, :])
+        d[:, np.arange(n), np.arange(n)] = np.inf
+        lim = 0.25 * np.min(d, axis=2)
+    else:
+        lim = np.full(r.shape, np.inf)
+    for _ in range(iters):
+        todo = res > 1e-15
+        if not np.any(todo):
+            break
+        f, df = eq.f_df(r, k)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = f / df
+        step = np.where(np.isfinite(step), step, 0.0)
+        big = np.abs(step) > lim
+        step = np.where(big, step * (lim / np.where(big, np.abs(step), 1.0)), step)
+        cand = r - step
+        res_c = eq.residual(cand, k[:, 0])
+        better = (res_c < res) & todo
+        if not np.any(better):
+            break
+        r = np.where(better, cand, r)
+        res = np.where(better, res_c, res)
+    return r, res
+
+
+def _velocity(eq: Eq, r: CArr, gains: FArr) -> CArr:
+    k = np.asarray(gains, float)[:, None]
+    _, df = eq.f_df(r, k)
+    d, dd, _, nn, dn, _ = eq.derivs(r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = -nn / (dd + k * dn)
+    return np.asarray(v)
+
+
+def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
+    def seeds(g: FArr) -> CArr:
+        g = np.asarray(g, float)
+        out = np.empty((g.size, eq.n), complex)
+        zero = g == 0.0
+        if np.any(~zero):
+            raw = eq.seed_roots(g[~zero])
+            out[~zero], _ = polish_roots(eq, raw, g[~zero])
+        if np.any(zero):
+            if isinstance(eq, FactoredEquation):
+                out[zero] = eq.poles[None, :]
+            else:
+                raw = eq.seed_roots(np.zeros(1))
+                pol, _ = polish_roots(eq, raw, np.zeros(1))
+                out[zero] = pol
+        return out
+
+    return seeds
+
+
+def _refine(eq: Eq) -> Any:
+    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_]]:
+        r, res = polish_roots(eq, guess, g)
+        ok = np.all(res <= _RES_OK, axis=1)
+        n = r.shape[1]
+        if n > 1:
+            dr = np.abs(r[:, :, None] - r[:, None, :])
+            dg = np.abs(guess[:, :, None] - guess[:, None, :])
+            iu = np.triu_indices(n, 1)
+            collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
+            ok &= ~collapse
+        return r, ok
+
+    return refine
+
+
+def gain_scale(sys: SisoSystem) -> float:
+    """``1 / |L(j w_c)|`` with ``w_c`` the geometric mean of nonzero pole/zero moduli (rad/s)."""
+    mods = np.abs(np.concatenate([sys.poles, sys.zeros]))
+    mods = mods[mods > 0]
+    wc = float(np.exp(np.mean(np.log(mods)))) if mods.size else 1.0
+    val = abs(complex(sys.evaluate(1j * wc)))
+    if not np.isfinite(val) or val == 0:
+        val = abs(complex(sys.evaluate((1 + 1j) * wc)))
+    return 1.0 / val if val > 0 and np.isfinite(val) else 1.0
+
+
+def _characteristic_gains(sys: SisoSystem) -> list[float]:
+    """Gain at which each pole's root has moved by its gap, and each zero's root has arrived."""
+    feats = np.concatenate([sys.poles, sys.zeros])
+    out: list[float] = []
+    k = abs(sys.gain)
+    for p, mu in special.clusters(sys.poles):
+        others = feats[np.abs(feats - p) > 1e-6 * max(1.0, abs(p))]
+        ell = float(np.min(np.abs(others - p))) if others.size else max(abs(p), 1.0)
+        op = sys.poles[np.abs(sys.poles - p) > 1e-6 * max(1.0, abs(p))]
+        nval = k * abs(np.prod(p - sys.zeros))
+        if nval == 0:
+            continue
+        out.append(float(abs(np.prod(p - op)) * ell**mu / nval))
+    for z, mu in special.clusters(sys.zeros):
+        others = feats[np.abs(feats - z) > 1e-6 * max(1.0, abs(z))]
+        ell = float(np.min(np.abs(others - z))) if others.size else max(abs(z), 1.0)
+        oz = sys.zeros[np.abs(sys.zeros - z) > 1e-6 * max(1.0, abs(z))]
+        dval = abs(np.prod(z - sys.poles))
+        if dval == 0:
+            continue
+        out.append(float(dval / (k * abs(np.prod(z - oz)) * ell**mu)))
+    q = sys.relative_degree
+    if q > 0:
+        asy = special.asymptotes(sys)
+        sig = asy.centroid or 0.0
+        rf = float(np.max(np.abs(feats - sig))) if feats.size else 1.0
+        rf = rf if rf > 0 else 1.0
+        out.append(rf**q / k)
+    return [x for x in out if np.isfinite(x) and x > 0]
+
+
+def _at_end(sys: SisoSystem, asy: Asymptotes, r: CArr, end_tol: float) -> bool:
+    feats = np.concatenate([sys.poles, sys.zeros])
+    n = r.size
+    cost = np.zeros((n, n))
+    col = 0
+    for z in sys.zeros:
+        others = feats[np.abs(feats - z) > 1e-6 * max(1.0, abs(z))]
+        ell = float(np.min(np.abs(others - z))) if others.size else max(abs(z), 1.0)
+        cost[:, col] = np.abs(r - z) / ell
+        col += 1
+    if asy.centroid is not None:
+        sig = asy.centroid
+        rf = float(np.max(np.abs(feats - sig))) if feats.size else 0.0
+        for ang in asy.angles_deg:
+            e = complex(math.cos(math.radians(ang)), math.sin(math.radians(ang)))
+            rel = r - sig
+            rho = np.abs(rel)
+            along = (rel * np.conj(e)).real
+            perp = np.abs((rel * np.conj(e)).imag)
+            c = np.where(along > 0, perp / np.where(rho > 0, rho, 1.0), 1.0)
+            c = np.where(rho > rf, c, 1e3)
+            cost[:, col] = c
+            col += 1
+    rows, cols = linear_sum_assignment(cost)
+    return bool(np.max(cost[rows, cols], initial=0.0) <= end_tol)
+
+
+def _gain_limit(sys: SisoSystem) -> float | None:
+    """Positive gain at which the leading coefficient of ``D + K N`` vanishes (biproper loops)."""
+    if sys.relative_degree != 0:
+        return None
+    kstar = -1.0 / sys.gain
+    return kstar if kstar > 0 else None
+
+
+def root_locus_map(
+    sys: Any,
+    *,
+    negative: bool = False,
+    k_max: float | None = None,
+    max_rel_step: float = 0.02,
+    end_tol: float = 0.01,
+) -> RootLocusData:
+    """Compute the root locus of ``1 + K L(s) = 0``.
+
+    Parameters
+    ----------
+    sys : control.TransferFunction, control.StateSpace, (zeros, poles, gain), (num, den)
+        The SISO open loop ``L(s)`` (``s`` in rad/s).
+    negative : bool
+        Compute the complementary locus (K from 0 down to ``-k_max``).
+    k_max : float, optional
+        Largest ``|K|``; by default, the gain at which every branch is within ``end_tol`` of its
+        end (zero or asymptote).
+    max_rel_step : float
+        Largest displacement of a root between neighbouring samples, relative to its local scale.
+    end_tol : float
+        Relative closeness of every branch to its end at the last gain.
+
+    Returns
+    -------
+    RootLocusData
+    """
+    base = as_siso(sys)
+    if not isinstance(negative, bool):
+        raise ParameterError("negative", negative, "must be True or False")
+    rel_step = positive("max_rel_step", max_rel_step)
+    tol = positive("end_tol", end_tol)
+    work = base.negated() if negative else base
+    eq = char_equation(work)
+    sign = -1.0 if negative else 1.0
+
+    asy = special.asymptotes(work)
+    brk = special.breakaway_points(work, eq)
+    crs = special.imaginary_axis_crossings(work, eq)
+    dep = special.departure_angles(work)
+    arr = special.arrival_angles(work)
+    limit = _gain_limit(work)
+
+    char_gains = _characteristic_gains(work)
+    spec_gains = [p.gain for p in brk] + [c.gain for c in crs]
+    seeds_fn = _seed_solver(eq, work)
+    if k_max is not None:
+        k_end = positive("k_max", abs(finite("k_max", k_max)))
+    else:
+        k_end = max(char_gains + spec_gains + [gain_scale(work)]) * 4.0
+        if limit is not None:
+            k_end = limit * (1.0 - 1e-3)
+        else:
+            for _ in range(60):
+                if _at_end(work, asy, seeds_fn(np.array([k_end]))[0], tol):
+                    break
+                k_end *= 4.0
+        if spec_gains:
+            k_end = max(k_end, 1.5 * max(spec_gains)) if limit is None else k_end
+    if limit is not None and k_end >= limit:
+        k_end = limit * (1.0 - 1e-3)
+
+    kmin = min(char_gains + spec_gains + [k_end]) * 1e-3
+    ndec = max(2, int(np.log10(k_end / kmin)))
+    parts = [np.array([0.0, k_end]), np.geomspace(kmin, k_end, 8 * ndec)]
+    for c in char_gains + spec_gains:
+        parts.append(c * np.logspace(-1.5, 1.5, 13))
+    grid = np.concatenate(parts)
+    grid = grid[(grid >= 0) & (grid <= k_end)]
+    grid = np.unique(np.concatenate([grid, [g for g in spec_gains if g <= k_end]]))
+
+    features = np.concatenate(
+        [work.poles, work.zeros, np.array([p.s for p in brk], dtype=complex)]
+    )
+    scale = float(np.max(np.abs(features))) if features.size else 1.0
+    prov = RootProvider(
+        seeds=seeds_fn,
+        refine=_refine(eq),
+        residual=eq.residual,
+        velocity=lambda r, g: _velocity(eq, r, g),
+        features=features,
+        scale=scale if scale > 0 else 1.0,
+    )
+    res = continue_roots(prov, grid, max_rel_step=rel_step)
+
+    def roots_at(k: float) -> CArr:
+        kk = k * sign
+        return np.asarray(seeds_fn(np.array([kk]))[0])
+
+    return RootLocusData(
+        gains=np.where(res.params == 0.0, 0.0, sign * res.params),
+        roots=res.roots,
+        residuals=res.residuals,
+        open_loop_poles=np.asarray(res.roots[0]).copy(),
+        open_loop_zeros=np.asarray(base.zeros, complex),
+        gain_scale=gain_scale(base),
+        negative=negative,
+        asymptotes=asy,
+        breakaway_points=tuple(SpecialPoint(s=p.s, gain=sign * p.gain) for p in brk),
+        crossings=tuple(Crossing(omega=c.omega, gain=sign * c.gain) for c in crs),
+        departure_angles_deg=dep,
+        arrival_angles_deg=arr,
+        max_step_ratio=res.max_step_ratio,
+        _evaluate=lambda s: complex(base.evaluate(s)),
+        _roots_at=roots_at,
+    )
