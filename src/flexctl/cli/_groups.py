@@ -10,8 +10,10 @@ import argparse
 from collections.abc import Callable
 
 from flexctl.cli import balloon, ets6
+from flexctl.cli import campaign as campaign_cli
 
 REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
     balloon.register,
     ets6.register,
+    campaign_cli.register,
 ]
