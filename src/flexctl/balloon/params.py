@@ -14,7 +14,13 @@ from typing import Any
 from flexctl._validate import positive
 from flexctl.errors import ParameterError
 
-__all__ = ["BalloonParams", "preset", "PRESET_NAMES", "DEFAULT_COMPENSATORS"]
+__all__ = [
+    "BalloonParams",
+    "preset",
+    "PRESET_NAMES",
+    "DEFAULT_COMPENSATORS",
+    "default_compensator_gains",
+]
 
 
 @dataclass(frozen=True)
@@ -137,6 +143,19 @@ def preset(name: str) -> BalloonParams:
     raise ParameterError("preset", name, "must be one of " + ", ".join(PRESET_NAMES))
 
 
-#: Default compensator gains (K1 [rad/s], K2 [rad^2/s^2], K3 [-]) per preset, produced by the
-#: robust tuner; see :mod:`flexctl.balloon.tuning` (``DEFAULT_TUNING_CALL``) for the exact call.
-DEFAULT_COMPENSATORS: dict[str, tuple[float, float, float]] = {}
+#: Default compensator gains (K1 [rad/s], K2 [rad^2/s^2], K3 [-]) per preset. They come from
+#: the robust tuner, :func:`flexctl.balloon.tuning.tune_robust`; the exact calls are in
+#: :data:`flexctl.balloon.tuning.DEFAULT_TUNING_CALLS` (30cm: swing frequency +-3 %, K_c = 5,
+#: simplified loop, error <= -20 dB at the line-pendulum frequency, seed 1; ground-test: the
+#: same on the full loop with <= -15 dB). ``tests/balloon/test_tuning.py`` re-runs them.
+DEFAULT_COMPENSATORS: dict[str, tuple[float, float, float]] = {
+    "30cm": (0.08024706562214534, 16.098978850284748, 0.14824699076783399),
+    "ground-test": (0.08866839493087428, 19.6552106487208, 0.2197795974695359),
+}
+
+
+def default_compensator_gains(name: str) -> tuple[float, float, float]:
+    """(K1, K2, K3) of a preset's default compensator (see :data:`DEFAULT_COMPENSATORS`)."""
+    if name not in DEFAULT_COMPENSATORS:
+        raise ParameterError("preset", name, "must be one of " + ", ".join(PRESET_NAMES))
+    return DEFAULT_COMPENSATORS[name]
