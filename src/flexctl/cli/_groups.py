@@ -11,9 +11,11 @@ from collections.abc import Callable
 
 from flexctl.cli import balloon, ets6
 from flexctl.cli import campaign as campaign_cli
+from flexctl.cli import rlocus as rlocus_cli
 
 REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
     balloon.register,
     ets6.register,
     campaign_cli.register,
+    rlocus_cli.register,
 ]

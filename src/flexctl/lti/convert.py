@@ -139,12 +139,13 @@ def _complex_roots(field: str, value: Any) -> NDArray[np.complex128]:
 
 
 def _from_coeffs(num: NDArray[np.float64], den: NDArray[np.float64]) -> SisoSystem:
+    num0, den0 = num, den
     num = _trim("num", num)
     den = _trim("den", den)
     if den.size == 0:
-        raise ParameterError("den", den.tolist(), "must not be all zero")
+        raise ParameterError("den", den0.tolist(), "must not be all zero")
     if num.size == 0:
-        raise ParameterError("num", num.tolist(), "must not be all zero (zero transfer function)")
+        raise ParameterError("num", num0.tolist(), "must not be all zero (zero transfer function)")
     if num.size > den.size:
         raise ParameterError(
             "num",

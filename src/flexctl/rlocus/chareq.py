@@ -131,8 +131,9 @@ class CoefficientEquation:
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         d, dd, ddd, n, dn, ddn = self.derivs(s)
-        h = dn / n - dd / d
-        hp = (ddn * n - dn**2) / n**2 - (ddd * d - dd**2) / d**2
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            h = dn / n - dd / d
+            hp = (ddn * n - dn**2) / n**2 - (ddd * d - dd**2) / d**2
         return h, hp
 
 
@@ -196,8 +197,9 @@ class FactoredEquation:
         s = np.asarray(s, complex)
         dz = s[..., None] - self.zeros
         dp = s[..., None] - self.poles
-        h = np.sum(1.0 / dz, axis=-1) - np.sum(1.0 / dp, axis=-1)
-        hp = -np.sum(1.0 / dz**2, axis=-1) + np.sum(1.0 / dp**2, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            h = np.sum(1.0 / dz, axis=-1) - np.sum(1.0 / dp, axis=-1)
+            hp = -np.sum(1.0 / dz**2, axis=-1) + np.sum(1.0 / dp**2, axis=-1)
         return h, hp
 
 
