@@ -19,6 +19,18 @@ Public API (see docs/spacecraft.md)::
     pacc_acceleration_map(desc, gamma_rad)
 
     rotational_model(desc, gamma_rad)    # 17-DOF model (47)-(51)
+    paddle_frame_model(desc)             # 17-DOF paddle-frame model (70)-(76), split (77)-(84)
+    reduced_model(desc, gamma_rad)       # 10-DOF reduced attitude model (85)-(89)
+
+    table = modal_table(model)           # ModalTable: .modes (SystemMode: index, name,
+                                         # frequency_hz, damping, translation, rotation,
+                                         # effective_mass/inertia, translation_axes,
+                                         # rotation_axes, symmetry), .shapes, .as_dict()
+    cantilever_table(desc)               # tuple of CantileverMode
+
+    state_space(model, inputs=("force", "torque", "thrusters", "wheels"), dt=None)
+                                         # control.StateSpace, named signals with units;
+                                         # dt -> ZOH-discretised
 """
 
 from __future__ import annotations
@@ -42,6 +54,20 @@ from flexctl.spacecraft.description import (
     load_description,
     parse_description,
 )
+from flexctl.spacecraft.modal import (
+    CantileverMode,
+    ModalTable,
+    SystemMode,
+    cantilever_table,
+    modal_table,
+)
+from flexctl.spacecraft.paddle_frame import (
+    PaddleFrameModel,
+    ReducedModel,
+    paddle_frame_model,
+    reduced_model,
+)
+from flexctl.spacecraft.statespace import state_space, state_space_parts
 
 __all__ = [
     "SpacecraftDescription",
@@ -59,4 +85,15 @@ __all__ = [
     "rotational_model",
     "skew",
     "total_inertia",
+    "CantileverMode",
+    "ModalTable",
+    "SystemMode",
+    "cantilever_table",
+    "modal_table",
+    "PaddleFrameModel",
+    "ReducedModel",
+    "paddle_frame_model",
+    "reduced_model",
+    "state_space",
+    "state_space_parts",
 ]
