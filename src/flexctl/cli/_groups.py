@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 from flexctl.cli import balloon, ets6
 from flexctl.cli import campaign as campaign_cli
+from flexctl.cli import designer as designer_cli
 from flexctl.cli import rlocus as rlocus_cli
 
 REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
@@ -18,4 +19,5 @@ REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
     ets6.register,
     campaign_cli.register,
     rlocus_cli.register,
+    designer_cli.register,
 ]

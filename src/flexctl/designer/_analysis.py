@@ -14,12 +14,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from flexctl.rlocus import RootLocusData, root_locus_map
+
 __all__ = [
     "LocusLines",
     "LocusPick",
     "locus",
+    "overlay_locus",
     "pick",
     "closed_loop_poles",
+    "overlay_poles",
     "step",
     "loop_frequency",
     "margins",
@@ -80,18 +84,28 @@ def _sys(num: Poly, den: Poly) -> Any:
 
 
 @lru_cache(maxsize=256)
-def _locus_data(num: Poly, den: Poly) -> Any:
+def _locus_data(num: Poly, den: Poly) -> RootLocusData:
     """The :class:`flexctl.rlocus.RootLocusData` of ``num/den`` (cached on the coefficients)."""
-    try:
-        from flexctl.rlocus import root_locus_map  # type: ignore[attr-defined]
-    except ImportError:  # TEMPORARY until flexctl.rlocus lands
-        return _TemporaryLocus(num, den)
     return root_locus_map((np.asarray(num), np.asarray(den)))
+
+
+@lru_cache(maxsize=256)
+def _overlay_data(num: Poly, den: Poly) -> RootLocusData:
+    """A coarser locus (5 % steps) for the faint robustness overlay."""
+    return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=0.05)
+
+
+def overlay_locus(num: Poly, den: Poly) -> LocusLines:
+    """Root locus of ``num/den`` sampled more coarsely, for drawing the overlay."""
+    return _lines(_overlay_data(num, den))
 
 
 def locus(num: Poly, den: Poly) -> LocusLines:
     """Root locus of ``num/den`` for ``K >= 0``."""
-    data = _locus_data(num, den)
+    return _lines(_locus_data(num, den))
+
+
+def _lines(data: RootLocusData) -> LocusLines:
     return LocusLines(
         gains=np.asarray(data.gains, dtype=float),
         roots=np.asarray(data.roots, dtype=complex),
@@ -122,6 +136,11 @@ def closed_loop_poles(num: Poly, den: Poly, gain: float) -> NDArray[np.complex12
     return _sorted(_locus_data(num, den).roots_at(float(gain)))
 
 
+def overlay_poles(num: Poly, den: Poly, gain: float) -> NDArray[np.complex128]:
+    """Closed-loop poles at ``gain`` from the overlay's locus object (same polished roots)."""
+    return _sorted(_overlay_data(num, den).roots_at(float(gain)))
+
+
 def step(num_cl: Poly, den_cl: Poly, t: NDArray[np.float64]) -> NDArray[np.float64]:
     """Unit-step response of the closed loop ``num_cl/den_cl`` at times ``t`` (s)."""
     from flexctl.lti.responses import step_response
@@ -144,36 +163,3 @@ def margins(num: Poly, den: Poly) -> Any:
     from flexctl.lti.frequency import stability_margins
 
     return stability_margins(_sys(num, den))
-
-
-# ---- TEMPORARY stand-in, to be deleted once flexctl.rlocus is in the tree ----
-class _TemporaryLocus:
-    def __init__(self, num: Poly, den: Poly) -> None:
-        from scipy.optimize import linear_sum_assignment
-
-        self.n = np.asarray(num, float)
-        self.d = np.asarray(den, float)
-        gains = np.concatenate([[0.0], np.logspace(-6, 6, 400)]) / abs(self.n[0])
-        rows: list[Any] = []
-        for k in gains:
-            r = np.roots(np.polyadd(self.d, k * self.n))
-            if rows:
-                i, j = linear_sum_assignment(np.abs(rows[-1][:, None] - r[None, :]))
-                r = r[j[np.argsort(i)]]
-            rows.append(r)
-        self.gains = gains
-        self.roots = np.array(rows)
-        self.open_loop_poles = np.roots(self.d)
-        self.open_loop_zeros = np.roots(self.n)
-
-    def roots_at(self, k: float) -> Any:
-        return np.roots(np.polyadd(self.d, k * self.n))
-
-    def at(self, s: complex) -> Any:
-        from types import SimpleNamespace
-
-        k = float(np.real(-np.polyval(self.d, s) / np.polyval(self.n, s)))
-        wn = abs(s)
-        return SimpleNamespace(
-            gain=k, zeta=-s.real / wn if wn else 1.0, wn=wn, closed_loop_poles=self.roots_at(k)
-        )

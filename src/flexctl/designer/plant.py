@@ -189,9 +189,9 @@ def _expr_plant(spec: LoopSpec) -> Plant:
     if spec.kind == "coefficients":
         num, den = _clean(spec.num, spec.den)
     else:
-        from flexctl import expr  # type: ignore[attr-defined]
+        from flexctl.expr import parse_transfer_function
 
-        num, den = _num_den(expr.parse_tf(spec.expression))
+        num, den = _num_den(tuple(parse_transfer_function(spec.expression)))
     scale = dict(spec.params).get("frequency_scale", 1.0)
     if scale != 1.0:
         num, den = _frequency_scaled(num, den, scale)

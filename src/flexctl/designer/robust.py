@@ -90,7 +90,7 @@ def robustness_summary(
     damp = []
     stable = True
     for num, den in loops:
-        poles = _analysis.closed_loop_poles(num, den, gain)
+        poles = _analysis.overlay_poles(num, den, gain)
         damp.append(min_damping(poles))
         stable = stable and bool(np.all(poles.real < 0))
     i = int(np.argmin(damp))
@@ -104,12 +104,33 @@ def robustness_summary(
     )
 
 
-def run_balloon_tuner(loop: LoopSpec, spread: float, kc: float) -> Any:
-    """Run :mod:`flexctl.balloon.tuning`'s robust tuner for the balloon loop.
+def run_balloon_tuner(
+    loop: LoopSpec, parameter: str, spread: float, kc: float, *, samples: int = 9,
+    error_db_max: float = -20.0, seed: int = 1,
+) -> Any:
+    """Run :func:`flexctl.balloon.tuning.tune_robust` for the balloon loop being designed.
 
-    Returns the tuner's result object (it carries the tuned compensator).
+    Parameters
+    ----------
+    loop : LoopSpec
+        A balloon loop (its preset, parameter overrides and model form are used).
+    parameter : str
+        Uncertain parameter (one of ``flexctl.balloon.tuning.UNCERTAIN_PARAMETERS``).
+    spread : float
+        Relative half-range of the uncertainty.
+    kc : float
+        Loop gain K_c.
+    samples, error_db_max, seed
+        Passed to the tuner (tracking requirement in dB at the line-pendulum frequency).
+
+    Returns
+    -------
+    flexctl.balloon.tuning.TuningResult
     """
-    from flexctl.balloon import tuning  # type: ignore[attr-defined]
+    from flexctl.balloon.tuning import tune_robust
     from flexctl.designer.plant import balloon_params
 
-    return tuning.tune_robust(balloon_params(loop), spread=spread, kc=kc, form=loop.form)
+    return tune_robust(
+        balloon_params(loop), spread=spread, kc=kc, form=loop.form, parameter=parameter,
+        samples=samples, error_db_max=error_db_max, seed=seed,
+    )

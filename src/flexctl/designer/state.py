@@ -221,9 +221,15 @@ class SetRobustness:
 
 @dataclass(frozen=True)
 class PickLocus:
-    """A click on the s-plane at ``s``: set the gain to the locus gain there (``at(s)``)."""
+    """A click on the s-plane at ``s``: set the gain to the locus gain there (``at(s)``).
+
+    The click snaps to the nearest computed locus point, distances measured in units of
+    ``scale = (x_scale, y_scale)`` (the plot's visible width and height, rad/s), so that "nearest"
+    means nearest on the screen.
+    """
 
     s: complex
+    scale: tuple[float, float] = (1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -474,8 +480,14 @@ def _set_robustness(state: DesignState, edit: SetRobustness) -> DesignState:
 
 def _pick(state: DesignState, edit: PickLocus) -> DesignState:
     s = parse_complex("pick.s", edit.s)
+    sx = positive("pick.scale[0]", edit.scale[0])
+    sy = positive("pick.scale[1]", edit.scale[1])
     num, den = open_loop(state)
-    q = _analysis.pick(num, den, s)
+    lines = _analysis.locus(num, den)
+    roots = lines.roots[lines.gains > 0].ravel()  # K = 0 rows are the open-loop poles
+    roots = roots[np.isfinite(roots)]
+    dist = ((roots.real - s.real) / sx) ** 2 + ((roots.imag - s.imag) / sy) ** 2
+    q = _analysis.pick(num, den, complex(roots[int(np.argmin(dist))]))
     if not (math.isfinite(q.gain) and q.gain > 0.0):
         raise ParameterError("pick", s, "is not near the K > 0 locus")
     return dataclasses.replace(state, gain=q.gain, pick=q)

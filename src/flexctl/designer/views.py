@@ -17,7 +17,6 @@ from flexctl.designer import _analysis
 from flexctl.designer.plant import build_plant
 from flexctl.designer.robust import (
     RobustSummary,
-    min_damping,
     robustness_summary,
     varied_plant,
 )
@@ -30,7 +29,15 @@ from flexctl.designer.state import (
     open_loop,
 )
 
-__all__ = ["PoleRow", "Region", "ViewData", "compute_views", "pole_rows", "step_horizon"]
+__all__ = [
+    "PoleRow",
+    "Region",
+    "ViewData",
+    "compute_views",
+    "compute_overlay",
+    "pole_rows",
+    "step_horizon",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -195,8 +202,37 @@ def _branches(lines: _analysis.LocusLines) -> tuple[tuple[FloatArray, FloatArray
     )
 
 
-def compute_views(state: DesignState) -> ViewData:
-    """Compute every view of ``state``: locus, closed-loop poles, step, Bode, margins, overlay."""
+def compute_overlay(
+    state: DesignState,
+) -> tuple[tuple[tuple[FloatArray, FloatArray], ...], RobustSummary | None]:
+    """Robustness overlay of ``state``: the faint loci and the worst-case summary.
+
+    Returns ``((), None)`` when the overlay is off.
+    """
+    rob = state.robustness
+    if rob.parameter is None:
+        return (), None
+    factors = np.linspace(1 - rob.spread, 1 + rob.spread, rob.samples)
+    loops = [
+        compensated(varied_plant(state.loop, rob.parameter, float(f)), state.zeros, state.poles)
+        for f in factors
+    ]
+    branches: tuple[tuple[FloatArray, FloatArray], ...] = ()
+    for ln, ld in loops:
+        branches += _branches(_analysis.overlay_locus(ln, ld))
+    return branches, robustness_summary(factors, loops, state.gain, rob.parameter)
+
+
+def compute_views(state: DesignState, *, overlay: bool = True) -> ViewData:
+    """Compute every view of ``state``: locus, closed-loop poles, step, Bode, margins, overlay.
+
+    Parameters
+    ----------
+    state : DesignState
+    overlay : bool
+        Include the robustness overlay (:func:`compute_overlay`); the app computes it in a
+        second step so that the main views update first.
+    """
     plant = build_plant(state.loop)
     num, den = open_loop(state)
     k = state.gain
@@ -222,18 +258,7 @@ def compute_views(state: DesignState) -> ViewData:
     extent = _extent(np.concatenate([features, comp_zeros, comp_poles]))
     big = 20.0 * max(abs(v) for v in extent)
 
-    robust_branches: tuple[tuple[FloatArray, FloatArray], ...] = ()
-    summary = None
-    rob = state.robustness
-    if rob.parameter is not None:
-        factors = np.linspace(1 - rob.spread, 1 + rob.spread, rob.samples)
-        loops = [
-            compensated(varied_plant(state.loop, rob.parameter, float(f)), state.zeros, state.poles)
-            for f in factors
-        ]
-        for ln, ld in loops:
-            robust_branches += _branches(_analysis.locus(ln, ld))
-        summary = robustness_summary(factors, loops, k, rob.parameter)
+    robust_branches, summary = compute_overlay(state) if overlay else ((), None)
 
     violations = tuple(sorted({v for r in rows for v in r.violations}))
     return ViewData(
@@ -267,5 +292,3 @@ def compute_views(state: DesignState) -> ViewData:
         pick=state.pick,
     )
 
-
-__all__ += ["min_damping"]

@@ -1,0 +1,672 @@
+"""The Panel/Bokeh page of the designer: one :class:`DesignerApp` per browser session.
+
+The page is a thin layer: every widget event becomes an edit (:mod:`flexctl.designer.state`),
+:func:`~flexctl.designer.state.update` gives the new state, :func:`compute_views` the new views,
+and :meth:`DesignerApp.refresh` copies them into the Bokeh data sources and the HTML read-outs.
+
+Values the browser tests read are rendered into DOM elements with stable ids / classes:
+``#designer-status`` (``data-revision``, ``data-gain``, ``data-stable``), ``#pole-table`` rows
+``tr.cl-pole`` (``data-re``, ``data-im``, ``data-zeta``, ``data-wn``), ``#pick-readout``,
+``#designer-error``, ``#comp-roots`` items ``li.comp-zero`` / ``li.comp-pole`` and
+``#view-signature`` (``data-locus``, ``data-step``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import io
+import math
+import threading
+from typing import Any
+
+import numpy as np
+import panel as pn
+from bokeh.events import Tap
+from bokeh.models import ColumnDataSource, PointDrawTool, Range1d
+from bokeh.models.annotations import BoxAnnotation, Span
+from bokeh.plotting import figure
+
+from flexctl.designer import design_file
+from flexctl.designer.figures import render_figure
+from flexctl.designer.plant import LoopSpec, build_plant
+from flexctl.designer.robust import robustness_parameters
+from flexctl.designer.state import (
+    AddRoot,
+    DesignState,
+    Edit,
+    MoveRoot,
+    PickLocus,
+    RemoveRoot,
+    SetBalloonGains,
+    SetCompensator,
+    SetGain,
+    SetLoop,
+    SetPlantParam,
+    SetRequirements,
+    SetRobustness,
+    initial_state,
+    update,
+)
+from flexctl.designer.views import ViewData, compute_overlay, compute_views
+from flexctl.errors import FlexctlError
+
+__all__ = ["DesignerApp", "push_views", "make_sources"]
+
+_OFF = "(off)"
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}" if math.isfinite(x) else str(x)
+
+
+def _complex_text(z: complex) -> str:
+    if z.imag == 0:
+        return f"{z.real:.5g}"
+    sign = "+" if z.imag >= 0 else "-"
+    return f"{z.real:.5g}{sign}{abs(z.imag):.5g}j"
+
+
+def make_sources() -> dict[str, ColumnDataSource]:
+    """The Bokeh data sources the page draws from (empty)."""
+    names = {
+        "branches": ("xs", "ys"),
+        "robust": ("xs", "ys"),
+        "regions": ("xs", "ys"),
+        "plant_poles": ("x", "y"),
+        "plant_zeros": ("x", "y"),
+        "comp_zeros": ("x", "y"),
+        "comp_poles": ("x", "y"),
+        "comp_zeros_conj": ("x", "y"),
+        "comp_poles_conj": ("x", "y"),
+        "cl_poles": ("x", "y"),
+        "pick": ("x", "y"),
+        "step": ("t", "y"),
+        "bode": ("w", "out_mag", "err_mag", "out_phase", "err_phase"),
+    }
+    return {k: ColumnDataSource({c: [] for c in cols}) for k, cols in names.items()}
+
+
+def _upper(roots: np.ndarray) -> np.ndarray:
+    return roots[roots.imag >= 0]
+
+
+def push_views(sources: dict[str, ColumnDataSource], v: ViewData) -> None:
+    """Copy ``v`` into the data sources (what a browser update costs on the server side)."""
+    sources["branches"].data = {
+        "xs": [b[0] for b in v.branches],
+        "ys": [b[1] for b in v.branches],
+    }
+    sources["robust"].data = {
+        "xs": [b[0] for b in v.robust_branches],
+        "ys": [b[1] for b in v.robust_branches],
+    }
+    xs: list[Any] = []
+    ys: list[Any] = []
+    for region in v.regions:
+        xs.extend(list(p) for p in region.xs)
+        ys.extend(list(p) for p in region.ys)
+    sources["regions"].data = {"xs": xs, "ys": ys}
+    for key, roots in (("plant_poles", v.plant_poles), ("plant_zeros", v.plant_zeros)):
+        sources[key].data = {"x": roots.real, "y": roots.imag}
+    for key, roots in (("comp_zeros", v.comp_zeros), ("comp_poles", v.comp_poles)):
+        up = _upper(roots)
+        low = roots[roots.imag < 0]
+        sources[key].data = {"x": list(up.real), "y": list(up.imag)}
+        sources[key + "_conj"].data = {"x": low.real, "y": low.imag}
+    sources["cl_poles"].data = {"x": v.closed_loop_poles.real, "y": v.closed_loop_poles.imag}
+    if v.pick is not None:
+        sources["pick"].data = {"x": [v.pick.s.real], "y": [v.pick.s.imag]}
+    else:
+        sources["pick"].data = {"x": [], "y": []}
+    sources["step"].data = {"t": v.t, "y": v.step}
+    sources["bode"].data = {
+        "w": v.w,
+        "out_mag": v.out_mag_db,
+        "err_mag": v.err_mag_db,
+        "out_phase": v.out_phase_deg,
+        "err_phase": v.err_phase_deg,
+    }
+
+
+def _pole_table(v: ViewData) -> str:
+    rows = []
+    for r in v.rows:
+        cls = "cl-pole violation" if r.violations else "cl-pole"
+        rows.append(
+            f'<tr class="{cls}" data-re="{r.s.real!r}" data-im="{r.s.imag!r}" '
+            f'data-zeta="{r.zeta!r}" data-wn="{r.wn!r}">'
+            f"<td>{html.escape(_complex_text(r.s))}</td><td>{r.zeta:.4f}</td>"
+            f"<td>{r.wn:.5g}</td><td>{html.escape(', '.join(r.violations))}</td></tr>"
+        )
+    return (
+        '<table id="pole-table" style="font-size:12px;border-collapse:collapse">'
+        "<tr><th>closed-loop pole [rad/s]</th><th>zeta</th><th>wn [rad/s]</th>"
+        "<th>violates</th></tr>" + "".join(rows) + "</table>"
+    )
+
+
+def _status(v: ViewData, state: DesignState) -> str:
+    m = v.margins
+    parts = [
+        f'<div id="designer-status" data-revision="{state.revision}" data-gain="{v.gain!r}" '
+        f'data-stable="{str(v.stable).lower()}">',
+        f"<b>K</b> = {v.gain:.6g} &nbsp; <b>{'stable' if v.stable else 'UNSTABLE'}</b><br>",
+        f"GM {_fmt(m.gain_margin_db)} dB, PM {_fmt(m.phase_margin_deg)} deg<br>",
+    ]
+    if v.balloon_gains is not None:
+        k1, k2, k3 = v.balloon_gains
+        parts.append(
+            f'<span id="balloon-gains">K1 = {k1:.5g}, K2 = {k2:.5g}, K3 = {k3:.5g}</span><br>'
+        )
+    if v.violations:
+        parts.append(
+            '<span id="violations" style="color:#b00">requirements violated: '
+            + html.escape(", ".join(v.violations))
+            + "</span><br>"
+        )
+    else:
+        parts.append('<span id="violations" data-none="true">requirements met</span><br>')
+    if v.robust is not None:
+        rb = v.robust
+        parts.append(
+            f'<span id="robust-summary" data-worst-zeta="{rb.worst_damping!r}" '
+            f'data-worst-factor="{rb.worst_factor!r}">robustness ({html.escape(rb.parameter)} '
+            f"x{rb.factors[0]:.3g}..{rb.factors[-1]:.3g}): worst zeta {rb.worst_damping:.4f} "
+            f"at x{rb.worst_factor:.3g}; {'all stable' if rb.all_stable else 'NOT all stable'}"
+            "</span><br>"
+        )
+    if v.pick is not None:
+        p = v.pick
+        parts.append(
+            f'<span id="pick-readout" data-s-re="{p.s.real!r}" data-s-im="{p.s.imag!r}" '
+            f'data-gain="{p.gain!r}" data-zeta="{p.zeta!r}" data-wn="{p.wn!r}">'
+            f"picked s = {html.escape(_complex_text(p.s))}: K = {p.gain:.6g}, "
+            f"zeta = {p.zeta:.4f}, wn = {p.wn:.5g} rad/s</span><br>"
+        )
+    locus_sig = float(sum(np.sum(np.abs(x + 1j * y)) for x, y in v.branches))
+    step_sig = float(np.sum(np.abs(v.step)))
+    parts.append(
+        f'<span id="view-signature" data-locus="{locus_sig!r}" data-step="{step_sig!r}" '
+        'style="display:none"></span></div>'
+    )
+    return "".join(parts)
+
+
+def _comp_list(state: DesignState) -> str:
+    items = []
+    for kind, roots in (("zero", state.zeros), ("pole", state.poles)):
+        for i, z in enumerate(roots):
+            pair = " (pair)" if z.imag else ""
+            items.append(
+                f'<li class="comp-{kind}" data-index="{i}" data-re="{z.real!r}" '
+                f'data-im="{z.imag!r}">{kind} {i}: {html.escape(_complex_text(z))}{pair}</li>'
+            )
+    return '<ul id="comp-roots" style="font-size:12px">' + "".join(items) + "</ul>"
+
+
+def _loop_identity(loop: LoopSpec) -> tuple[Any, ...]:
+    """The loop without its parameter overrides: a change here needs other widgets."""
+    return (loop.kind, loop.expression, loop.axis, loop.form, loop.preset, loop.num, loop.den)
+
+
+class DesignerApp:
+    """The designer page for one browser session (its own state, sources and widgets).
+
+    Parameters
+    ----------
+    loop : LoopSpec
+        The loop to open.
+    """
+
+    def __init__(self, loop: LoopSpec) -> None:
+        self.state = initial_state(loop)
+        self.views: ViewData = compute_views(self.state)
+        self.sources = make_sources()
+        self._syncing = False
+        self._overlay_pending = False
+        self._build()
+        self.refresh(reset_ranges=True)
+
+    # ---- edits --------------------------------------------------------------------------
+    def apply(self, edit: Edit) -> None:
+        """Apply one edit and refresh the page."""
+        self._set_state(update(self.state, edit))
+
+    def _set_state(self, new: DesignState) -> None:
+        old = self.state
+        self.state = new
+        if _loop_identity(new.loop) != _loop_identity(old.loop):
+            self.views = compute_views(new)
+            self._build()  # other widgets (balloon gains, parameter sliders) for the new loop
+            self.layout.objects = list(self._layout.objects)
+            self.refresh(reset_ranges=True)
+        else:
+            self.refresh(reset_ranges=new.loop != old.loop)
+
+    def _show_error(self, message: str) -> None:
+        self.state = dataclasses.replace(self.state, error=message)
+        self.refresh()
+
+    def refresh(self, reset_ranges: bool = False) -> None:
+        """Recompute the views and push them into the page.
+
+        The main views (locus, poles, step, Bode) go first; the robustness overlay follows on
+        the next tick of the server's event loop (at once when there is no server).
+        """
+        if self.state.error is None or self.views.revision != self.state.revision:
+            self.views = compute_views(self.state, overlay=False)
+            self._overlay_pending = self.state.robustness.parameter is not None
+        self._push(reset_ranges)
+        if self._overlay_pending:
+            doc = pn.state.curdoc
+            if doc is not None and doc.session_context is not None:
+                revision = self.state.revision
+                doc.add_next_tick_callback(lambda: self._finish_overlay(revision))
+            else:
+                self._finish_overlay(self.state.revision)
+
+    def _finish_overlay(self, revision: int) -> None:
+        if revision != self.state.revision or not self._overlay_pending:
+            return  # a newer edit has its own overlay step queued
+        branches, summary = compute_overlay(self.state)
+        self.views = dataclasses.replace(self.views, robust_branches=branches, robust=summary)
+        self._overlay_pending = False
+        self._push(False)
+
+    def _push(self, reset_ranges: bool) -> None:
+        v = self.views
+        self._syncing = True
+        try:
+            push_views(self.sources, v)
+            if reset_ranges:
+                x0, x1, y0, y1 = v.extent
+                self.locus_fig.x_range.update(start=x0, end=x1)
+                self.locus_fig.y_range.update(start=y0, end=y1)
+            mags = np.concatenate([v.out_mag_db, v.err_mag_db])
+            top = float(np.max(mags)) + 5.0
+            # notches of exact dipoles go to -1000s of dB; show down to 120 dB below the top
+            self.mag_fig.y_range.update(start=max(float(np.min(mags)), top - 120.0) - 5.0, end=top)
+            if v.swing_band is not None:
+                for box in self.swing_boxes:
+                    box.update(left=v.swing_band[0], right=v.swing_band[1], visible=True)
+            self.status_pane.object = _status(v, self.state)
+            self.table_pane.object = _pole_table(v)
+            self.comp_pane.object = _comp_list(self.state)
+            err = self.state.error
+            self.error_pane.object = (
+                f'<div id="designer-error" class="designer-error" style="color:#b00">'
+                f"{html.escape(err)}</div>"
+                if err
+                else '<div id="designer-error" class="designer-ok"></div>'
+            )
+            self._sync_widgets()
+        finally:
+            self._syncing = False
+
+    def _sync_widgets(self) -> None:
+        k = self.state.gain
+        lk = math.log10(k)
+        if lk < self.gain_slider.start or lk > self.gain_slider.end:
+            self.gain_slider.start = min(self.gain_slider.start, math.floor(lk))
+            self.gain_slider.end = max(self.gain_slider.end, math.ceil(lk))
+        self.gain_slider.value = lk
+        self.gain_entry.value = f"{k:.6g}"
+        gains = self.views.balloon_gains
+        if gains is not None and self.state.error is None:
+            for w, g in zip(self.k_inputs, gains, strict=True):
+                w.value = f"{g:.6g}"
+        options = [f"zero {i}: {_complex_text(z)}" for i, z in enumerate(self.state.zeros)]
+        options += [f"pole {i}: {_complex_text(p)}" for i, p in enumerate(self.state.poles)]
+        self.root_select.options = options
+        if options and self.root_select.value not in options:
+            self.root_select.value = options[0]
+
+    # ---- layout ---------------------------------------------------------------------------
+    def _build(self) -> None:
+        s = self.sources
+        plant = build_plant(self.state.loop)
+        self.locus_fig = figure(
+            name="locus",
+            width=560,
+            height=460,
+            title="root locus (drag the green compensator roots; click the locus to set K)",
+            x_range=Range1d(start=-1.0, end=1.0),
+            y_range=Range1d(start=-1.0, end=1.0),
+            tools="pan,wheel_zoom,box_zoom,reset,save",
+            x_axis_label="Re s [rad/s]",
+            y_axis_label="Im s [rad/s]",
+        )
+        f = self.locus_fig
+        f.patches("xs", "ys", source=s["regions"], fill_color="red", fill_alpha=0.12, line_alpha=0)
+        f.multi_line("xs", "ys", source=s["robust"], line_color="gray", line_alpha=0.35)
+        f.multi_line("xs", "ys", source=s["branches"], line_color="#1f77b4", line_width=2)
+        f.scatter("x", "y", source=s["plant_poles"], marker="x", size=12, line_color="black",
+                  line_width=2)
+        f.scatter("x", "y", source=s["plant_zeros"], marker="circle", size=10,
+                  fill_color=None, line_color="black", line_width=2)
+        f.scatter("x", "y", source=s["comp_zeros_conj"], marker="circle", size=12,
+                  fill_color=None, line_color="green", line_width=2, line_alpha=0.5)
+        f.scatter("x", "y", source=s["comp_poles_conj"], marker="x", size=14,
+                  line_color="green", line_width=3, line_alpha=0.5)
+        zr = f.scatter("x", "y", source=s["comp_zeros"], marker="circle", size=14,
+                       fill_color="white", fill_alpha=0.6, line_color="green", line_width=3)
+        pr = f.scatter("x", "y", source=s["comp_poles"], marker="x", size=16,
+                       line_color="green", line_width=4)
+        f.scatter("x", "y", source=s["cl_poles"], marker="square", size=9, fill_color="magenta",
+                  line_color="black")
+        f.scatter("x", "y", source=s["pick"], marker="star", size=16, fill_color="orange")
+        f.add_layout(Span(location=0, dimension="width", line_color="#bbb", line_width=1))
+        f.add_layout(Span(location=0, dimension="height", line_color="#bbb", line_width=1))
+        draw = PointDrawTool(renderers=[zr, pr], add=False, drag=True)  # type: ignore[list-item]
+        f.add_tools(draw)
+        f.toolbar.active_drag = draw
+        f.on_event(Tap, self._on_tap)
+        s["comp_zeros"].on_change("data", self._on_drag_zero)
+        s["comp_poles"].on_change("data", self._on_drag_pole)
+
+        self.step_fig = figure(name="step", width=520, height=300, title="closed-loop step",
+                               x_axis_label="t [s]", y_axis_label="output/input [-]",
+                               tools="pan,wheel_zoom,box_zoom,reset,save")
+        self.step_fig.line("t", "y", source=s["step"], line_width=2)
+        self.mag_fig = figure(name="bode-mag", width=540, height=280, x_axis_type="log",
+                              y_range=Range1d(start=-100.0, end=10.0),
+                              title="Bode magnitude", x_axis_label="omega [rad/s]",
+                              y_axis_label="[dB]", tools="pan,wheel_zoom,box_zoom,reset,save")
+        self.phase_fig = figure(name="bode-phase", width=540, height=280, x_axis_type="log",
+                                x_range=self.mag_fig.x_range, title="Bode phase",
+                                x_axis_label="omega [rad/s]", y_axis_label="[deg]",
+                                tools="pan,wheel_zoom,box_zoom,reset,save")
+        self.mag_fig.line("w", "out_mag", source=s["bode"], legend_label="output/input",
+                          line_width=2)
+        self.mag_fig.line("w", "err_mag", source=s["bode"], legend_label="error/input",
+                          line_width=2, line_color="firebrick")
+        self.phase_fig.line("w", "out_phase", source=s["bode"], legend_label="output/input",
+                            line_width=2)
+        self.phase_fig.line("w", "err_phase", source=s["bode"], legend_label="error/input",
+                            line_width=2, line_color="firebrick")
+        self.swing_boxes = []
+        for fig in (self.mag_fig, self.phase_fig):
+            box = BoxAnnotation(left=1, right=1, fill_color="orange", fill_alpha=0.2,
+                                visible=False)
+            fig.add_layout(box)
+            self.swing_boxes.append(box)
+            for wm in plant.swing_marks:
+                fig.add_layout(Span(location=wm, dimension="height", line_color="orange",
+                                    line_dash="dashed"))
+            fig.legend.location = "bottom_left"
+            fig.legend.label_text_font_size = "9pt"
+
+        # widgets
+        lk = math.log10(self.state.gain)
+        self.gain_slider = pn.widgets.FloatSlider(
+            name="log10 K (loop gain)", start=math.floor(lk) - 3, end=math.ceil(lk) + 3,
+            step=0.01, value=lk, css_classes=["gain-slider"], width=300,
+        )
+        self.gain_slider.param.watch(self._on_slider, "value")
+        self.gain_entry = pn.widgets.TextInput(name="K", value="", css_classes=["gain-entry"],
+                                               width=140)
+        self.gain_entry.param.watch(self._on_gain_text, "value")
+
+        self.k_inputs = [
+            pn.widgets.TextInput(name=n, value="", width=90, css_classes=[f"k-input-{n}"])
+            for n in ("K1", "K2", "K3")
+        ]
+        self.k_apply = pn.widgets.Button(name="apply K1/K2/K3", css_classes=["k-apply"])
+        self.k_apply.on_click(self._on_k_apply)
+
+        self.param_sliders: list[pn.widgets.FloatSlider] = []
+        for name, value in plant.parameters:
+            sl = pn.widgets.FloatSlider(name=name, start=0.5 * value, end=2.0 * value,
+                                        value=value, step=value / 100, width=300,
+                                        css_classes=[f"param-{name}"])
+            sl.param.watch(self._param_cb(name), "value_throttled")
+            self.param_sliders.append(sl)
+
+        self.expr_input = pn.widgets.TextInput(
+            name="loop (balloon, ets6-roll|pitch|yaw or TF expression)",
+            value=self.state.loop.expression or "", css_classes=["expr-input"], width=300,
+        )
+        self.expr_apply = pn.widgets.Button(name="open loop", css_classes=["expr-apply"])
+        self.expr_apply.on_click(self._on_expr)
+        self.form_select = pn.widgets.Select(
+            name="balloon model", options=["full", "simplified"], value=self.state.loop.form,
+            visible=self.state.loop.kind == "balloon", width=160, css_classes=["form-select"],
+        )
+        self.form_select.param.watch(self._on_form, "value")
+
+        self.root_text = pn.widgets.TextInput(name="location (e.g. -2 or -1+2j)", value="-1",
+                                              css_classes=["root-location"], width=160)
+        self.add_zero = pn.widgets.Button(name="add zero", css_classes=["add-zero"])
+        self.add_pole = pn.widgets.Button(name="add pole", css_classes=["add-pole"])
+        self.add_zero.on_click(lambda _e: self.apply(AddRoot("zero", self.root_text.value or "")))
+        self.add_pole.on_click(lambda _e: self.apply(AddRoot("pole", self.root_text.value or "")))
+        self.root_select = pn.widgets.Select(name="compensator root", options=[], width=200)
+        self.remove_root = pn.widgets.Button(name="remove", css_classes=["remove-root"])
+        self.remove_root.on_click(self._on_remove)
+
+        self.req_inputs = [
+            pn.widgets.TextInput(name=label, value="", width=95, css_classes=[f"req-{key}"])
+            for key, label in (("zeta_min", "min zeta"), ("ts_max", "max ts [s]"),
+                               ("wn_min", "min wn [rad/s]"))
+        ]
+        self.req_apply = pn.widgets.Button(name="apply requirements", css_classes=["req-apply"])
+        self.req_apply.on_click(self._on_requirements)
+
+        rob = self.state.robustness
+        self.rob_select = pn.widgets.Select(
+            name="robustness parameter",
+            options=[_OFF, *robustness_parameters(self.state.loop)],
+            value=rob.parameter or _OFF, width=180,
+        )
+        self.rob_spread = pn.widgets.TextInput(name="+- fraction", value=f"{rob.spread:g}",
+                                               width=80)
+        self.rob_apply = pn.widgets.Button(name="apply overlay", css_classes=["rob-apply"])
+        self.rob_apply.on_click(self._on_robustness)
+        self.tune_button = pn.widgets.Button(name="run robust tuner", button_type="primary",
+                                             css_classes=["tune"],
+                                             visible=self.state.loop.kind == "balloon")
+        self.tune_button.on_click(self._on_tune)
+
+        self.export_json = pn.widgets.FileDownload(
+            callback=self._export_json, filename="design.json", label="export design JSON",
+            css_classes=["export-json"],
+        )
+        self.import_json = pn.widgets.FileInput(accept=".json", css_classes=["import-json"])
+        self.import_json.param.watch(self._on_import, "value")
+        self.export_png = pn.widgets.FileDownload(
+            callback=lambda: self._export_fig("png"), filename="designer.png",
+            label="export PNG", css_classes=["export-png"],
+        )
+        self.export_svg = pn.widgets.FileDownload(
+            callback=lambda: self._export_fig("svg"), filename="designer.svg",
+            label="export SVG", css_classes=["export-svg"],
+        )
+
+        self.status_pane = pn.pane.HTML("", css_classes=["status"], width=520)
+        self.table_pane = pn.pane.HTML("", css_classes=["poles"], width=520)
+        self.comp_pane = pn.pane.HTML("", css_classes=["comp"], width=300)
+        self.error_pane = pn.pane.HTML("", css_classes=["error"], width=560)
+        self.tune_pane = pn.pane.HTML("", css_classes=["tune-status"], width=340)
+
+        sidebar = pn.Column(
+            pn.pane.HTML(f"<h3>flexctl designer</h3><p>{html.escape(plant.label)}</p>"),
+            self.expr_input, self.expr_apply, self.form_select,
+            self.gain_slider, self.gain_entry,
+            pn.pane.HTML("<b>balloon compensator</b>" if self.state.loop.kind == "balloon"
+                         else ""),
+            pn.Row(*self.k_inputs, visible=self.state.loop.kind == "balloon"),
+            pn.Row(self.k_apply, visible=self.state.loop.kind == "balloon"),
+            pn.pane.HTML("<b>compensator poles and zeros</b>"),
+            self.comp_pane,
+            pn.Row(self.root_text, self.add_zero, self.add_pole),
+            pn.Row(self.root_select, self.remove_root),
+            pn.pane.HTML("<b>plant parameters</b>" if self.param_sliders else ""),
+            *self.param_sliders,
+            pn.pane.HTML("<b>requirements</b>"),
+            pn.Row(*self.req_inputs), self.req_apply,
+            pn.Row(self.rob_select, self.rob_spread), self.rob_apply, self.tune_button,
+            self.tune_pane,
+            pn.Row(self.export_json, self.import_json),
+            pn.Row(self.export_png, self.export_svg),
+            width=360,
+        )
+        main = pn.Column(
+            self.error_pane,
+            pn.Row(pn.pane.Bokeh(self.locus_fig), pn.Column(self.status_pane, self.table_pane)),
+            pn.Row(pn.pane.Bokeh(self.step_fig)),
+            pn.Row(pn.pane.Bokeh(self.mag_fig), pn.pane.Bokeh(self.phase_fig)),
+        )
+        self._layout = pn.Row(sidebar, main)
+        if not hasattr(self, "layout"):
+            self.layout = self._layout
+
+    # ---- callbacks ------------------------------------------------------------------------
+    def _on_slider(self, event: Any) -> None:
+        if not self._syncing:
+            self.apply(SetGain(10.0 ** float(event.new)))
+
+    def _on_gain_text(self, event: Any) -> None:
+        if not self._syncing:
+            self.apply(SetGain(str(event.new)))
+
+    def _on_k_apply(self, _event: Any) -> None:
+        k1, k2, k3 = (w.value or "" for w in self.k_inputs)
+        self.apply(SetBalloonGains(k1, k2, k3))
+
+    def _param_cb(self, name: str) -> Any:
+        def cb(event: Any) -> None:
+            if not self._syncing:
+                self.apply(SetPlantParam(name, float(event.new)))
+
+        return cb
+
+    def _on_expr(self, _event: Any) -> None:
+        self.apply(SetLoop(self.expr_input.value or ""))
+
+    def _on_form(self, event: Any) -> None:
+        if not self._syncing:
+            self.apply(SetLoop(dataclasses.replace(self.state.loop, form=str(event.new))))
+
+    def _on_remove(self, _event: Any) -> None:
+        value = self.root_select.value
+        if not value:
+            return
+        kind, rest = str(value).split(" ", 1)
+        self.apply(RemoveRoot(kind, int(rest.split(":", 1)[0])))
+
+    def _on_requirements(self, _event: Any) -> None:
+        z, t, w = (inp.value for inp in self.req_inputs)
+        self.apply(SetRequirements(zeta_min=z, ts_max=t, wn_min=w))
+
+    def _on_robustness(self, _event: Any) -> None:
+        par = None if self.rob_select.value == _OFF else str(self.rob_select.value)
+        self.apply(SetRobustness(parameter=par, spread=self.rob_spread.value or "",
+                                 samples=self.state.robustness.samples))
+
+    def _on_tune(self, _event: Any) -> None:
+        """Run the balloon robust tuner (in a worker thread when served) and apply its result."""
+        from flexctl.designer.robust import run_balloon_tuner
+
+        state = self.state
+        parameter = state.robustness.parameter or "swing_frequency"
+        spread = state.robustness.spread
+        self.tune_pane.object = '<span id="tune-status" data-state="running">tuning...</span>'
+        doc = pn.state.curdoc
+        served = doc is not None and doc.session_context is not None
+
+        def work() -> None:
+            result: Any
+            try:
+                result = run_balloon_tuner(state.loop, parameter, spread, state.gain)
+            except FlexctlError as exc:
+                result = exc
+            if served and doc is not None:
+                doc.add_next_tick_callback(lambda: self._tuned(result))
+            else:
+                self._tuned(result)
+
+        if served:
+            threading.Thread(target=work, name="flexctl-tuner", daemon=True).start()
+        else:
+            work()
+
+    def _tuned(self, result: Any) -> None:
+        if isinstance(result, FlexctlError):
+            self.tune_pane.object = '<span id="tune-status" data-state="failed">tuner failed</span>'
+            self._show_error(str(result))
+            return
+        k1, k2, k3 = result.compensator.as_tuple()
+        self.apply(SetBalloonGains(k1, k2, k3))
+        self.tune_pane.object = (
+            f'<span id="tune-status" data-state="done" '
+            f'data-worst-damping="{result.worst_damping!r}" data-error-db="{result.error_db!r}">'
+            f"tuner ({html.escape(result.parameter)} "
+            f"+-{result.spread:g}): K1 = {k1:.5g}, K2 = {k2:.5g}, K3 = {k3:.5g}; worst zeta "
+            f"{result.worst_damping:.4f}, error at w1 {result.error_db:.2f} dB "
+            f"({'feasible' if result.feasible else 'requirement and robustness conflict'})</span>"
+        )
+
+    def _on_tap(self, event: Any) -> None:
+        x, y = float(event.x), float(event.y)
+        xr: Any = self.locus_fig.x_range
+        yr: Any = self.locus_fig.y_range
+        sx = abs(float(xr.end) - float(xr.start)) or 1.0
+        sy = abs(float(yr.end) - float(yr.start)) or 1.0
+        # a tap on a compensator root selects it for dragging; it is not a locus pick
+        for roots in (self.views.comp_zeros, self.views.comp_poles):
+            if roots.size and np.min(((roots.real - x) / sx) ** 2
+                                     + ((roots.imag - y) / sy) ** 2) < 0.02**2:
+                return
+        self.apply(PickLocus(complex(x, y), scale=(sx, sy)))
+
+    def _drag(self, kind: str, new: dict[str, Any]) -> None:
+        if self._syncing:
+            return
+        roots = self.state.zeros if kind == "zero" else self.state.poles
+        xs, ys = list(new.get("x", [])), list(new.get("y", []))
+        if len(xs) < len(roots):  # the draw tool deleted a point
+            have = [complex(a, abs(b)) for a, b in zip(xs, ys, strict=False)]
+            for i, z in enumerate(roots):
+                if i >= len(have) or abs(have[i] - z) > 1e-12 * max(1.0, abs(z)):
+                    self.apply(RemoveRoot(kind, i))
+                    return
+            return
+        for i, z in enumerate(roots):
+            s = complex(float(xs[i]), float(ys[i]))
+            target = complex(s.real, abs(s.imag)) if z.imag else complex(s.real, 0.0)
+            if abs(target - z) > 1e-12 * max(1.0, abs(z)):
+                self.apply(MoveRoot(kind, i, s))
+                return
+        self.refresh()  # snap the sources back (e.g. a real root moved off the axis)
+
+    def _on_drag_zero(self, _attr: str, _old: Any, new: Any) -> None:
+        self._drag("zero", new)
+
+    def _on_drag_pole(self, _attr: str, _old: Any, new: Any) -> None:
+        self._drag("pole", new)
+
+    def _export_json(self) -> io.StringIO:
+        try:
+            return io.StringIO(design_file.dumps(self.state))
+        except FlexctlError as exc:
+            self._show_error(str(exc))
+            return io.StringIO(f'{{"error": {html.escape(str(exc))!r}}}')
+
+    def _on_import(self, event: Any) -> None:
+        if event.new is None:
+            return
+        try:
+            new = design_file.loads(event.new, current=self.state)
+        except FlexctlError as exc:
+            self._show_error(str(exc))
+            return
+        self._set_state(dataclasses.replace(new, revision=self.state.revision + 1))
+
+    def _export_fig(self, fmt: str) -> io.BytesIO:
+        return io.BytesIO(render_figure(self.views, fmt, title=build_plant(self.state.loop).label))
+
+    # convenience for SetCompensator from outside (e.g. scripting)
+    def set_compensator(self, zeros: tuple[complex, ...], poles: tuple[complex, ...]) -> None:
+        """Replace the compensator roots."""
+        self.apply(SetCompensator(zeros, poles))

@@ -1,0 +1,161 @@
+"""Design files: export and import of a designer state as JSON.
+
+For the balloon loop the file is the one ``flexctl balloon analyze --design FILE`` reads (written
+and read by :mod:`flexctl.balloon.design` when it is available); the designer adds its own keys
+(``"designer"``: compensator roots, requirements) that the CLI ignores. For other loops the file
+holds the loop, the gain and the compensator roots.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+from flexctl.designer.plant import LoopSpec
+from flexctl.designer.state import (
+    DesignState,
+    Requirements,
+    balloon_gains,
+    parse_complex,
+    parse_number,
+)
+from flexctl.errors import ParameterError
+
+__all__ = ["design_to_dict", "design_from_dict", "dumps", "loads"]
+
+FORMAT = "flexctl-design"
+
+
+def _pairs(roots: tuple[complex, ...]) -> list[list[float]]:
+    return [[z.real, z.imag] for z in roots]
+
+
+def design_to_dict(state: DesignState) -> dict[str, Any]:
+    """JSON-ready dict of ``state``'s design (loop, gain, compensator, requirements)."""
+    loop = state.loop
+    req = state.requirements
+    out: dict[str, Any] = {
+        "format": FORMAT,
+        "version": 1,
+        "loop": {
+            "kind": loop.kind,
+            "expression": loop.expression,
+            "axis": loop.axis,
+            "form": loop.form,
+            "preset": loop.preset,
+            "params": dict(loop.params),
+            "num": list(loop.num),
+            "den": list(loop.den),
+        },
+        "gain": state.gain,
+        "compensator_roots": {"zeros": _pairs(state.zeros), "poles": _pairs(state.poles)},
+        "requirements": {"zeta_min": req.zeta_min, "ts_max": req.ts_max, "wn_min": req.wn_min},
+    }
+    if loop.kind == "balloon":
+        gains = balloon_gains(state)
+        if state.zeros or state.poles:
+            if gains is None:
+                raise ParameterError(
+                    "compensator",
+                    "roots",
+                    "must be one zero pair and one pole pair with equal real parts (K1/K2/K3 "
+                    "form) to export a balloon design",
+                )
+        out.update(
+            {
+                "preset": loop.preset,
+                "form": loop.form,
+                "kc": state.gain,
+                "params": dict(loop.params),
+                "compensator": None
+                if gains is None
+                else {"K1": gains[0], "K2": gains[1], "K3": gains[2]},
+            }
+        )
+    return out
+
+
+def _get(d: Any, key: str, field: str) -> Any:
+    if not isinstance(d, dict) or key not in d:
+        raise ParameterError(field, key, "missing key in design file")
+    return d[key]
+
+
+def _roots(value: Any, field: str) -> tuple[complex, ...]:
+    if not isinstance(value, list):
+        raise ParameterError(field, value, "must be a list of [re, im] pairs")
+    out = []
+    for i, item in enumerate(value):
+        if not (isinstance(item, list) and len(item) == 2):
+            raise ParameterError(f"{field}[{i}]", item, "must be [re, im]")
+        out.append(parse_complex(f"{field}[{i}]", complex(float(item[0]), float(item[1]))))
+    return tuple(out)
+
+
+def _opt(value: Any, field: str) -> float | None:
+    return None if value is None else parse_number(field, value)
+
+
+def design_from_dict(d: Any) -> DesignState:
+    """Rebuild a :class:`DesignState` from a design dict (validated, one-line errors)."""
+    if not isinstance(d, dict):
+        raise ParameterError("design", type(d).__name__, "must be a JSON object")
+    loop_d = _get(d, "loop", "design")
+    params = loop_d.get("params", {}) if isinstance(loop_d, dict) else {}
+    if not isinstance(params, dict):
+        raise ParameterError("design.loop.params", params, "must be an object")
+    loop = LoopSpec(
+        kind=str(_get(loop_d, "kind", "design.loop")),
+        expression=str(loop_d.get("expression", "")),
+        axis=str(loop_d.get("axis", "")),
+        form=str(loop_d.get("form", "full")),
+        preset=str(loop_d.get("preset", "30cm")),
+        params=tuple(sorted((str(k), parse_number(f"design.loop.params.{k}", v))
+                            for k, v in params.items())),
+        num=tuple(parse_number("design.loop.num", x) for x in loop_d.get("num", [])),
+        den=tuple(parse_number("design.loop.den", x) for x in loop_d.get("den", [])),
+    )
+    gain = parse_number("design.gain", _get(d, "gain", "design"))
+    if not gain > 0:
+        raise ParameterError("design.gain", gain, "must be > 0")
+    roots = _get(d, "compensator_roots", "design")
+    req = d.get("requirements") or {}
+    state = DesignState(
+        loop=loop,
+        gain=gain,
+        zeros=_roots(_get(roots, "zeros", "design.compensator_roots"), "design.zeros"),
+        poles=_roots(_get(roots, "poles", "design.compensator_roots"), "design.poles"),
+        requirements=Requirements(
+            zeta_min=_opt(req.get("zeta_min"), "design.requirements.zeta_min"),
+            ts_max=_opt(req.get("ts_max"), "design.requirements.ts_max"),
+            wn_min=_opt(req.get("wn_min"), "design.requirements.wn_min"),
+        ),
+    )
+    from flexctl.designer.state import open_loop
+
+    open_loop(state)  # builds and validates the plant and the compensated loop
+    return state
+
+
+def dumps(state: DesignState) -> str:
+    """The design of ``state`` as JSON text."""
+    return json.dumps(design_to_dict(state), indent=2, allow_nan=False)
+
+
+def loads(text: str | bytes, current: DesignState | None = None) -> DesignState:
+    """Parse design JSON text into a state (keeps ``current``'s robustness settings)."""
+    try:
+        d = json.loads(text, parse_constant=_no_constant)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ParameterError("design", "file", f"is not valid JSON ({exc})") from None
+    state = design_from_dict(d)
+    if current is not None:
+        state = dataclasses.replace(state, robustness=current.robustness)
+    return state
+
+
+def _no_constant(name: str) -> float:
+    raise ParameterError("design", name, "NaN/Infinity are not allowed")
+
+

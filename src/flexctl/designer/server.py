@@ -1,0 +1,100 @@
+"""Serve the designer: ``flexctl designer`` starts a Bokeh/Panel server on 127.0.0.1.
+
+Each browser session gets its own :class:`~flexctl.designer.app.DesignerApp` (own state); the
+loop named on the command line is parsed once, up front, so a bad expression is a one-line CLI
+error rather than a broken page.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from flexctl._validate import one_of
+from flexctl.designer.plant import LoopSpec, build_plant, loop_spec_from_name
+from flexctl.errors import ParameterError
+
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "make_app_factory", "serve", "url_for"]
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 5006
+APP_PATH = "designer"
+
+
+def url_for(host: str, port: int) -> str:
+    """The page's URL."""
+    shown = f"[{host}]" if ":" in host else host
+    return f"http://{shown}:{port}/{APP_PATH}"
+
+
+def make_app_factory(loop: LoopSpec) -> Any:
+    """A Panel app function: a fresh :class:`DesignerApp` layout per session."""
+
+    def factory() -> Any:
+        from flexctl.designer.app import DesignerApp
+
+        return DesignerApp(loop).layout
+
+    return factory
+
+
+def serve(
+    loop: str | LoopSpec = "balloon",
+    *,
+    port: int = DEFAULT_PORT,
+    host: str = DEFAULT_HOST,
+    show: bool = True,
+    start: bool = True,
+) -> Any:
+    """Start the designer server (blocks while it runs when ``start`` is true).
+
+    Parameters
+    ----------
+    loop : str or LoopSpec
+        ``"balloon"``, ``"ets6-roll"`` / ``"ets6-pitch"`` / ``"ets6-yaw"`` or a TF expression.
+    port : int
+        TCP port, 1..65535 (0: any free port).
+    host : str
+        Address to bind; 127.0.0.1 unless the user asks for another.
+    show : bool
+        Open a browser tab.
+    start : bool
+        Run the server's event loop (False: return the server object unstarted).
+
+    Returns
+    -------
+    bokeh.server.server.Server
+    """
+    import panel as pn
+
+    spec = loop_spec_from_name(loop) if isinstance(loop, str) else loop
+    build_plant(spec)  # fail early with a one-line error
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ParameterError("--port", port, "must be an integer in 0..65535")
+    if not host or any(c.isspace() for c in host):
+        raise ParameterError("--host", host, "must be a host name or address")
+    one_of("show", str(bool(show)), ("True", "False"))
+    origins = [f"{host}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+    server = pn.serve(
+        {APP_PATH: make_app_factory(spec)},
+        port=port,
+        address=host,
+        websocket_origin=origins,
+        show=False,
+        start=False,
+        title="flexctl designer",
+        verbose=False,
+        threaded=False,
+    )
+    url = url_for(host, server.port)
+    print(f"flexctl designer: serving {spec.kind} loop at {url}", flush=True)
+    if show:
+        import webbrowser
+
+        webbrowser.open(url)
+    if start:
+        server.start()
+        try:
+            server.io_loop.start()
+        except KeyboardInterrupt:
+            server.stop()
+    return server
