@@ -1,0 +1,372 @@
+"""The ETS-VI closed-loop simulator (the source's section 7 flow), on :func:`flexctl.sim.simulate`.
+
+Per control cycle, at ``t_k = k * 0.25 s`` (every rate an integer number of clock ticks):
+
+1. sample the sensors from the plant state: IRU roll/yaw (ideal by default), Earth sensor and
+   RIGA pitch (noise drawn up front from the run's seed, LSB quantisation, orbit-rate bias), the
+   PACC accelerometers from the model accelerations ``z''`` (the input's left limit at ``t_k``),
+   the tachometers from the wheels' exact rotation over the cycle just ended;
+2. pitch filter (108)-(111);
+3. control law (:class:`flexctl.ets6.controller.Controller`);
+4. actuator commands: thruster torque -> PWM counts (the five rules, signed residue per axis);
+   wheel torque -> momentum integrator, 4 Hz speed loop, 8-bit quantisation -> motor torque;
+5. integrate the dynamics over the cycle: the thruster pulses ``[0, counts)`` ms and the wheels'
+   reaction torque, piecewise constant between the wheels' exact friction / stiction / speed-limit
+   events (found by :func:`flexctl.actuators.wheels.wheel_segment`; their times enter the input
+   profile as fractional ticks, not rounded), plus disturbance torques, all as one
+   :class:`flexctl.sim.InputProfile`;
+6. log (:class:`flexctl.ets6.telemetry.Telemetry`).
+
+The wheel speeds are states of the loop, advanced exactly by the wheel kernel; their reaction on
+the body enters the plant as the body-torque input, so body + paddle + wheel angular momentum is
+conserved to rounding by the exact integrator (see the tests).
+
+A batch of N runs (``seeds``) shares one propagation per cycle (leading axis N); each run draws
+its thruster dispersion and sensor noise from its own seed, so run ``i`` of a batch equals a
+single run with ``seeds[i]``.
+
+Pitch-filter start: the filter's bias integrator starts at minus the known orbit-rate bias
+(``x_0 = -orbit_rate``), i.e. in its steady state, and its angle estimate at the first Earth-sensor
+reading (the filter's bias time constant, K1/K2 = 263 s, would otherwise show the bias for the
+first ~1000 s).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl.actuators.thrusters import (
+    PwmParams,
+    ThrusterParams,
+    draw_thrust_forces,
+    pwm_step,
+    torque_to_counts,
+)
+from flexctl.actuators.wheels import (
+    WheelParams,
+    angle_increment,
+    body_torque_segments,
+    tacho_step,
+    wheel_control_step,
+    wheel_segment,
+)
+from flexctl.errors import ParameterError
+from flexctl.ets6.controller import Controller, Measurements
+from flexctl.ets6.plant import N_INPUTS, THRUST_COLS, TORQUE_COLS, Ets6Plant, build_plant
+from flexctl.ets6.scenario import Scenario
+from flexctl.ets6.telemetry import Telemetry
+from flexctl.sensors.pitch import PitchSensorParams, draw_pitch_noise, measure_iru, measure_pitch
+from flexctl.sensors.pitch_filter import PitchFilterParams, pitch_filter_init, pitch_filter_step
+from flexctl.sim import Adaptive, Exact, InputProfile, RKGill, TickClock, simulate
+from flexctl.sim.integrators import Integrator
+from flexctl.spacecraft import SpacecraftDescription, assemble, ets6_description, load_description
+
+__all__ = ["Ets6Setup", "make_setup", "make_integrator", "run_closed_loop", "INTEGRATORS"]
+
+FloatArray = NDArray[np.float64]
+INTEGRATORS = ("exact", "rk-gill", "adaptive")
+
+
+@dataclass(frozen=True, eq=False)
+class Ets6Setup:
+    """Everything a run needs besides the controller, validated before any simulation.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    description : SpacecraftDescription
+    thrusters : ThrusterParams
+    pwm : PwmParams
+    wheels : WheelParams
+    sensors : PitchSensorParams
+    pitch_filter : PitchFilterParams
+    plant0 : Ets6Plant
+        The plant at the scenario's initial paddle angle.
+    """
+
+    scenario: Scenario
+    description: SpacecraftDescription
+    thrusters: ThrusterParams
+    pwm: PwmParams
+    wheels: WheelParams
+    sensors: PitchSensorParams
+    pitch_filter: PitchFilterParams
+    plant0: Ets6Plant
+
+    @property
+    def clock(self) -> TickClock:
+        """The scenario's tick clock."""
+        return TickClock(self.scenario.tick_s)
+
+    def plant_at(self, t_s: float) -> Ets6Plant:
+        """The plant at time ``t_s`` (paddle angle gamma(t))."""
+        gamma = self.scenario.paddle_angle_rad(t_s)
+        return build_plant(assemble(self.description, gamma), self.thrusters)
+
+
+def make_setup(scenario: Scenario, description: SpacecraftDescription | None = None) -> Ets6Setup:
+    """Load the model and build every parameter record (errors name the key)."""
+    if description is None:
+        description = (
+            load_description(scenario.model_file) if scenario.model_file else ets6_description()
+        )
+    d = description
+    for name in ("thrusters", "wheels", "sensors", "pitch_filter"):
+        if getattr(d, name) is None:
+            raise ParameterError(name, None, "section is missing from the spacecraft model",
+                                 show_value=False)
+    assert d.thrusters is not None and d.wheels is not None
+    assert d.sensors is not None and d.pitch_filter is not None
+    t = d.thrusters
+    if t.count != 6:
+        raise ParameterError("thrusters.positions", t.count, "the ETS-VI loop needs 6 thrusters")
+    disp = t.force_dispersion if scenario.thruster_force_dispersion is None else (
+        scenario.thruster_force_dispersion)
+    thr = ThrusterParams(positions=t.positions, directions=t.directions,
+                         nominal_force=t.nominal_force, force_dispersion=disp,
+                         rise_time_s=t.rise_delay_s, fall_time_s=t.fall_delay_s)
+    if thr.rise_time_s or thr.fall_time_s:
+        raise ParameterError("thrusters.rise_delay_s", thr.rise_time_s,
+                             "thrust lags are not simulated by the closed loop yet (use 0)")
+    period = scenario.control_period_s
+    cycle_counts = round(period / (t.pwm.count_ms * 1e-3))
+    pwm = PwmParams(count_s=t.pwm.count_ms * 1e-3, min_counts=t.pwm.min_counts,
+                    max_counts=t.pwm.max_counts, even_counts_only=t.pwm.even_counts_only,
+                    torque_at_max_counts=t.pwm.torque_at_max_counts, cycle_counts=cycle_counts)
+    w = d.wheels
+    wheels = WheelParams(distribution=w.distribution, inertia=w.inertia,
+                         speed_loop_gain=w.speed_loop_gain,
+                         quantizer_counts_per_nm=w.quantizer_counts_per_nm,
+                         counts_limit=w.counts_limit, torque_per_count=w.torque_per_count,
+                         static_friction=w.static_friction, sliding_friction=w.sliding_friction,
+                         tacho_pulses_per_rev=w.tacho_pulses_per_rev,
+                         max_speed_rpm=w.max_speed_rpm, control_period_s=period)
+    s = d.sensors
+    sens = PitchSensorParams(earth_sensor_lsb_deg=s.earth_sensor_lsb_deg,
+                             riga_lsb_deg_s=s.riga_lsb_deg_s,
+                             earth_sensor_noise_3sigma_deg=s.earth_sensor_noise_3sigma_deg
+                             if scenario.sensor_noise else 0.0,
+                             riga_noise_3sigma_deg_s=s.riga_noise_3sigma_deg_s
+                             if scenario.sensor_noise else 0.0,
+                             orbit_rate_rad_s=s.orbit_rate_rad_s)
+    pf = PitchFilterParams(K1=d.pitch_filter.K1, K2=d.pitch_filter.K2, dt=period)
+    wmax = wheels.max_speed_rpm
+    if any(abs(x) > wmax for x in scenario.initial_wheel_speed_rpm):
+        raise ParameterError("initial.wheel_speed_rpm", list(scenario.initial_wheel_speed_rpm),
+                             f"must be within +-{wmax:g} rpm")
+    gamma0 = scenario.paddle_angle_rad(0.0)
+    plant0 = build_plant(assemble(d, gamma0), thr)
+    return Ets6Setup(scenario, d, thr, pwm, wheels, sens, pf, plant0)
+
+
+def make_integrator(name: str, scenario: Scenario) -> Integrator:
+    """``"exact"``, ``"rk-gill"`` (step = the scenario's dynamics step) or ``"adaptive"``."""
+    if name == "exact":
+        return Exact()
+    if name == "rk-gill":
+        return RKGill(step=scenario.dynamics_step_s)
+    if name == "adaptive":
+        return Adaptive(rtol=1e-8, atol=1e-12, method="DOP853")
+    raise ParameterError("--integrator", name, "must be one of " + ", ".join(INTEGRATORS))
+
+
+class _Loop:
+    """Per-cycle logic of the closed loop. Its fields are the loop's state between cycles."""
+
+    def __init__(self, setup: Ets6Setup, controller: Controller, seeds: Sequence[int],
+                 tel: Telemetry) -> None:
+        sc = setup.scenario
+        self.setup = setup
+        self.controller = controller
+        self.tel = tel
+        self.ep = setup.plant0
+        n = len(seeds)
+        self.n = n
+        self.clock = setup.clock
+        self.period_ticks = self.clock.period_ticks("scenario.control_period_s",
+                                                    sc.control_period_s)
+        self.period_s = sc.control_period_s
+        self.count_ticks = self.clock.period_ticks("thrusters.pwm.count_ms", setup.pwm.count_s)
+        # per-run random draws (each run from its own seed)
+        forces, noise = [], []
+        for seed in seeds:
+            ss = np.random.SeedSequence(int(seed))
+            g_thr, g_pitch = (np.random.default_rng(c) for c in ss.spawn(2))
+            forces.append(draw_thrust_forces(setup.thrusters, g_thr))
+            noise.append(draw_pitch_noise(g_pitch, sc.n_cycles + 1))
+        self.forces = np.stack(forces)  # (N, 6)
+        self.noise = np.stack(noise, axis=1)  # (K+1, N, 2)
+        self.residue = np.zeros((n, 3))
+        self.fired_total = np.zeros((n, 6), dtype=np.int64)
+        self.wheel_speed = np.tile(np.asarray(sc.initial_wheel_speed_rpm) * math.pi / 30.0,
+                                   (n, 1))
+        self.momentum_cmd = self.wheel_speed * setup.wheels.inertia
+        self.tacho_phase = np.zeros((n, 4))
+        self.angle_inc = np.zeros((n, 4))
+        self.pending_seg: Any = None
+        self.u_end = np.zeros((n, N_INPUTS))
+        self.filt: Any = None
+        self.cstate = controller.initial_state(n)
+        self.dist = [d.window() for d in sc.disturbances]
+        self.cmd_table = sc.commands.table(self.clock.seconds(
+            np.arange(sc.n_cycles + 1, dtype=np.int64) * self.period_ticks))
+        if sc.pitch_orbit_reference:
+            t = np.arange(sc.n_cycles + 1) * self.period_s
+            self.cmd_table[:, 1] += setup.sensors.orbit_rate_rad_s * t
+
+    def plant_update(self, t_ticks: int) -> Any:
+        if self.setup.scenario.paddle_rate_deg_per_day == 0.0:
+            return None
+        self.ep = self.setup.plant_at(float(t_ticks) * self.clock.tick_s)
+        return self.ep.plant
+
+    def __call__(self, t_ticks: int, x: FloatArray) -> InputProfile:
+        return self.cycle(t_ticks, x, apply=True)
+
+    def cycle(self, t_ticks: int, x: FloatArray, apply: bool) -> InputProfile:
+        k = t_ticks // self.period_ticks
+        setup, ep, n = self.setup, self.ep, self.n
+        t_s = float(t_ticks) * self.clock.tick_s
+        if self.pending_seg is not None:  # finish the wheels' previous cycle
+            self.wheel_speed = self.pending_seg.speed[..., -1].copy()
+            self.angle_inc = angle_increment(self.pending_seg)
+            self.pending_seg = None
+        else:
+            self.angle_inc = self.wheel_speed * self.period_s if k else np.zeros((n, 4))
+        nd = ep.n_dof
+        z, zd = x[:, :nd], x[:, nd:]
+        att, rate = z[:, 3:6], zd[:, 3:6]
+        zdd = ep.accelerations(x, self.u_end)
+        pacc = zdd @ ep.pacc.T
+        sens = setup.sensors
+        iru = measure_iru(att[:, [0, 2]], rate[:, [0, 2]], sens)
+        pitch_true = att[:, 1]
+        if setup.scenario.pitch_orbit_reference:
+            pitch_true = pitch_true - sens.orbit_rate_rad_s * t_s
+        pm = measure_pitch(pitch_true, rate[:, 1], self.noise[k], sens)
+        if self.filt is None:
+            self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
+        self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
+        pitch_est = self.filt.angle
+        if setup.scenario.pitch_orbit_reference:
+            pitch_est = pitch_est + sens.orbit_rate_rad_s * t_s
+        tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
+        self.tacho_phase = tacho.phase
+        command = np.broadcast_to(self.cmd_table[k], (n, 3))
+        meas = Measurements(
+            t_s=t_s,
+            attitude_rad=np.stack([iru.angle[:, 0], pitch_est, iru.angle[:, 1]], axis=1),
+            rate_rad_s=np.stack([iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]], axis=1),
+            command_rad=command,
+            pitch_sensor_rad=pm.angle,
+            riga_rate_rad_s=pm.rate,
+            pacc_m_s2=pacc,
+            wheel_speed_rad_s=tacho.measured_speed,
+        )
+        cmds, self.cstate = self.controller.step(self.cstate, meas)
+        torque_log = np.zeros((n, 3))
+        counts = np.zeros((n, 6), dtype=np.int64)
+        if cmds.thruster_torque_nm is not None:
+            tq = np.asarray(cmds.thruster_torque_nm, dtype=float)
+            torque_log += tq
+            pw = pwm_step(self.residue, torque_to_counts(tq, setup.pwm), setup.pwm,
+                          self.fired_total)
+            counts = pw.counts
+            if apply:
+                self.residue, self.fired_total = pw.residue, pw.fired_total
+        wheel_cmd = cmds.wheel_torque_nm
+        seg = None
+        if wheel_cmd is not None or np.any(self.wheel_speed != 0.0) or np.any(
+            self.momentum_cmd != 0.0
+        ):
+            wtq = np.zeros((n, 3)) if wheel_cmd is None else np.asarray(wheel_cmd, dtype=float)
+            torque_log += wtq
+            wc = wheel_control_step(self.momentum_cmd, wtq, tacho.measured_speed, setup.wheels)
+            if apply:
+                self.momentum_cmd = wc.momentum_cmd
+            seg = wheel_segment(self.wheel_speed, wc.motor_torque, self.period_s, setup.wheels)
+        self.tel.record(
+            k, x=x, command=command, torque_cmd=torque_log, counts=counts,
+            wheel_speed=self.wheel_speed, pulses=tacho.pulses, pitch_est=pitch_est,
+            pitch_rate_est=self.filt.rate, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
+            momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ (
+                setup.wheels.inertia * setup.wheels.distribution.T),
+        )
+        L = self.period_ticks
+        cols = [THRUST_COLS]
+        amp = [self.forces]
+        start = [np.zeros((n, 6))]
+        stop = [counts.astype(float) * self.count_ticks]
+        if seg is not None:
+            bounds, torque = body_torque_segments(seg, setup.wheels)  # (N, S+1) s, (N, S, 3)
+            bt = np.minimum(bounds / self.period_s * L, L)
+            n_sub = torque.shape[1]
+            cols.append(np.tile(TORQUE_COLS, n_sub))
+            amp.append(torque.reshape(n, 3 * n_sub))
+            start.append(np.repeat(bt[:, :-1], 3, axis=1))
+            stop.append(np.repeat(bt[:, 1:], 3, axis=1))
+        t_end = t_s + self.period_s
+        for a, b, tq3 in self.dist:
+            if a < t_end and b > t_s:
+                sa = max(a - t_s, 0.0) / self.period_s * L
+                sb = min(b - t_s, self.period_s) / self.period_s * L
+                cols.append(TORQUE_COLS)
+                amp.append(np.tile(tq3, (n, 1)))
+                start.append(np.full((n, 3), sa))
+                stop.append(np.full((n, 3), sb))
+        prof = InputProfile(L, np.zeros((n, N_INPUTS)), np.concatenate(cols),
+                            np.concatenate(amp, axis=1), np.concatenate(start, axis=1),
+                            np.concatenate(stop, axis=1))
+        if apply:
+            self.pending_seg = seg
+            self.u_end = prof.value_at(L - 1e-3)
+        return prof
+
+
+def run_closed_loop(
+    setup: Ets6Setup,
+    controller: Controller,
+    integrator: Integrator,
+    seeds: Sequence[int] | None = None,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+) -> Telemetry:
+    """Run the scenario in closed loop and return its telemetry.
+
+    Parameters
+    ----------
+    setup : Ets6Setup
+        From :func:`make_setup`.
+    controller : Controller
+    integrator : RKGill, Exact or Adaptive
+    seeds : sequence of int, optional
+        One seed per run of the batch (default: the scenario's seed, one run).
+    progress : callable, optional
+        ``progress(cycles_done, cycles_total)``.
+    """
+    sc = setup.scenario
+    seeds = [sc.seed] if seeds is None else [int(s) for s in seeds]
+    if not seeds:
+        raise ParameterError("seeds", seeds, "must not be empty")
+    tel = Telemetry.allocate(sc.n_cycles + 1, len(seeds), setup.plant0.n_dof,
+                             sc.control_period_s, list(setup.plant0.model.dof_names))
+    loop = _Loop(setup, controller, seeds, tel)
+    nd = setup.plant0.n_dof
+    x0 = np.zeros((len(seeds), 2 * nd))
+    x0[:, 3:6] = np.radians(sc.initial_attitude_deg)
+    x0[:, nd + 3: nd + 6] = np.radians(sc.initial_rate_deg_s)
+    clock = setup.clock
+    res = simulate(
+        setup.plant0.plant, integrator, x0,
+        duration_ticks=sc.n_cycles * loop.period_ticks, period_ticks=loop.period_ticks,
+        clock=clock, controller=loop, plant_update=loop.plant_update, record=False,
+        progress=progress,
+    )
+    loop.cycle(res.state.t_ticks, res.state.x, apply=False)  # final sample and log
+    return tel

@@ -1,0 +1,159 @@
+"""Controller interface of the ETS-VI closed loop, and a PD baseline.
+
+A controller is called once per control cycle (0.25 s) with the cycle's :class:`Measurements`
+and its own state, and returns :class:`Commands` and its new state (state in, state out: nothing
+is kept on the controller object, so one controller serves a batch of runs and can be replayed).
+
+``Commands.thruster_torque_nm`` goes to the thruster PWM (torque -> counts, five rules);
+``Commands.wheel_torque_nm`` goes to the wheels' momentum integrator and speed loop. Either may be
+None (that actuator idles).
+
+Controllers may run their arithmetic in single precision (the on-board computer's, the source's
+next step 1): :class:`PDController` takes ``dtype=np.float32``; its measurements are rounded to
+float32 on entry and the command is computed in float32 and returned as float64.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl import _validate as v
+from flexctl.errors import ParameterError
+
+__all__ = ["Measurements", "Commands", "Controller", "PDController"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """What the on-board software sees in one control cycle (batch of N runs).
+
+    Attributes
+    ----------
+    t_s : float
+        Time [s].
+    attitude_rad : ndarray, shape (N, 3)
+        Roll and yaw from the IRU, pitch from the pitch filter's estimate [rad].
+    rate_rad_s : ndarray, shape (N, 3)
+        Roll and yaw rates from the IRU, pitch rate estimate [rad/s].
+    command_rad : ndarray, shape (N, 3)
+        Attitude command [rad].
+    pitch_sensor_rad, riga_rate_rad_s : ndarray, shape (N,)
+        Raw Earth-sensor angle [rad] and RIGA rate [rad/s] (biased).
+    pacc_m_s2 : ndarray, shape (N, 6)
+        Paddle accelerometers [m/s^2].
+    wheel_speed_rad_s : ndarray, shape (N, 4)
+        Tachometer wheel speeds [rad/s].
+    """
+
+    t_s: float
+    attitude_rad: FloatArray
+    rate_rad_s: FloatArray
+    command_rad: FloatArray
+    pitch_sensor_rad: FloatArray
+    riga_rate_rad_s: FloatArray
+    pacc_m_s2: FloatArray
+    wheel_speed_rad_s: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class Commands:
+    """Controller output for one cycle.
+
+    Attributes
+    ----------
+    thruster_torque_nm : ndarray, shape (N, 3), or None
+        Body torque to realise with the thrusters [N m].
+    wheel_torque_nm : ndarray, shape (N, 3), or None
+        Body torque to realise with the wheels [N m].
+    """
+
+    thruster_torque_nm: FloatArray | None = None
+    wheel_torque_nm: FloatArray | None = None
+
+
+class Controller(Protocol):
+    """The interface every ETS-VI controller implements."""
+
+    def initial_state(self, n_runs: int) -> Any:
+        """Controller state before the first cycle."""
+        ...
+
+    def step(self, state: Any, meas: Measurements) -> tuple[Commands, Any]:
+        """One control cycle: (commands, new state)."""
+        ...
+
+
+@dataclass(frozen=True)
+class PDController:
+    """Proportional-derivative attitude control about each body axis.
+
+    ``T = -kp * (theta - theta_cmd) - kd * rate`` per axis, sent to the thrusters or the wheels.
+
+    Parameters
+    ----------
+    kp : tuple of 3 floats
+        Proportional gains [N m / rad] (roll, pitch, yaw), >= 0.
+    kd : tuple of 3 floats
+        Derivative gains [N m s / rad], >= 0.
+    actuator : {"thrusters", "wheels"}
+    dtype : numpy dtype
+        Arithmetic precision, ``np.float64`` (default) or ``np.float32``.
+    """
+
+    kp: tuple[float, float, float]
+    kd: tuple[float, float, float]
+    actuator: str = "thrusters"
+    dtype: Any = np.float64
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            arr = v.matrix_shape(f"controller.{name}", getattr(self, name), (3,))
+            if np.any(arr < 0):
+                raise ParameterError(f"controller.{name}", arr.tolist(), "must be >= 0")
+        v.one_of("controller.actuator", self.actuator, ("thrusters", "wheels"))
+        if np.dtype(self.dtype) not in (np.dtype(np.float32), np.dtype(np.float64)):
+            raise ParameterError("controller.dtype", str(self.dtype), "must be float32 or float64")
+
+    @classmethod
+    def from_bandwidth(
+        cls, inertia_diag: FloatArray, bandwidth_rad_s: float = 0.04, damping: float = 0.7,
+        actuator: str = "thrusters", dtype: Any = np.float64,
+    ) -> PDController:
+        """Gains for a rigid body: ``kp = I wn^2``, ``kd = 2 zeta wn I`` per axis.
+
+        Parameters
+        ----------
+        inertia_diag : array_like, shape (3,)
+            Principal inertias about roll, pitch, yaw [kg m^2].
+        bandwidth_rad_s : float
+            Natural frequency wn [rad/s] (default 0.04, well below the first flexible mode).
+        damping : float
+            Damping ratio zeta (default 0.7).
+        """
+        inertia = v.matrix_shape("controller.inertia", inertia_diag, (3,))
+        wn = v.positive("controller.bandwidth_rad_s", bandwidth_rad_s)
+        z = v.positive("controller.damping", damping)
+        kp = tuple(float(x) for x in inertia * wn**2)
+        kd = tuple(float(x) for x in 2.0 * z * wn * inertia)
+        return cls(kp, kd, actuator, dtype)  # type: ignore[arg-type]
+
+    def initial_state(self, n_runs: int) -> None:
+        """The PD law has no state."""
+        return None
+
+    def step(self, state: None, meas: Measurements) -> tuple[Commands, None]:
+        """One cycle of the PD law (in ``dtype`` arithmetic)."""
+        dt = np.dtype(self.dtype)
+        kp = np.asarray(self.kp, dtype=dt)
+        kd = np.asarray(self.kd, dtype=dt)
+        err = meas.attitude_rad.astype(dt) - meas.command_rad.astype(dt)
+        torque = (-(kp * err) - kd * meas.rate_rad_s.astype(dt)).astype(np.float64)
+        if self.actuator == "thrusters":
+            return Commands(thruster_torque_nm=torque), None
+        return Commands(wheel_torque_nm=torque), None

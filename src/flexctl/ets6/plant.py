@@ -1,0 +1,68 @@
+"""The ETS-VI simulation plant: the 20-DOF hybrid model with thruster and torque inputs.
+
+States ``x = [z; z']`` (40) with ``z = [x_cg (3); theta (3); eta1 (7); eta2 (7)]`` as in
+:class:`flexctl.spacecraft.HybridModel`. Inputs (9): the thrust of each of the six thrusters [N]
+(column ``k`` is thruster ``k``'s generalised force per newton: force ``-e^k`` and torque
+``d^k x (-e^k)`` through ``B_ft``, so every firing also pushes the satellite), then the body
+torque [N m] (roll, pitch, yaw) from the wheels' reaction and external disturbances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl.actuators.thrusters import ThrusterParams, unit_force_matrix, unit_torque_matrix
+from flexctl.sensors.pacc import pacc_output_matrix
+from flexctl.sim.plant import LinearPlant
+from flexctl.spacecraft import HybridModel
+
+__all__ = ["Ets6Plant", "build_plant", "THRUST_COLS", "TORQUE_COLS", "N_INPUTS"]
+
+THRUST_COLS = np.arange(6)
+TORQUE_COLS = np.arange(6, 9)
+N_INPUTS = 9
+
+
+@dataclass(frozen=True, eq=False)
+class Ets6Plant:
+    """Linear plant of the ETS-VI at one paddle angle plus the maps the loop needs.
+
+    Attributes
+    ----------
+    model : HybridModel
+    plant : LinearPlant
+        ``x' = A x + B u`` (40 states, 9 inputs, see the module docstring).
+    pacc : ndarray, shape (6, n_dof)
+        PACC outputs ``a = pacc @ z''`` [m/s^2].
+    momentum_rows : ndarray, shape (3, n_dof)
+        Angular momentum of body and paddles ``h = momentum_rows @ z'`` [N m s] (rows of M).
+    """
+
+    model: HybridModel
+    plant: LinearPlant
+    pacc: NDArray[np.float64]
+    momentum_rows: NDArray[np.float64]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalised coordinates (20)."""
+        return self.model.n_dof
+
+    def accelerations(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``z''`` (N, n_dof) for states (N, 2 n_dof) and inputs (N, 9)."""
+        n = self.n_dof
+        A, B = self.plant.A, self.plant.B
+        return np.asarray(x @ A[n:].T + u @ B[n:].T)
+
+
+def build_plant(model: HybridModel, thrusters: ThrusterParams) -> Ets6Plant:
+    """Assemble the simulation plant from a hybrid model and the thruster geometry."""
+    w = np.zeros((6, N_INPUTS))
+    w[:3, THRUST_COLS] = unit_force_matrix(thrusters)
+    w[3:, THRUST_COLS] = unit_torque_matrix(thrusters)
+    w[3:, TORQUE_COLS] = np.eye(3)
+    plant = LinearPlant.second_order(model.M, model.D, model.K, model.B_ft @ w)
+    return Ets6Plant(model, plant, pacc_output_matrix(model), np.array(model.M[3:6, :]))

@@ -1,0 +1,448 @@
+"""ETS-VI simulation scenario: a frozen, validated record read from TOML.
+
+Reading of the source's command schedule
+----------------------------------------
+"Each axis receives attitude step commands of 0.1, -0.1 and 0.0 deg at 300 s intervals" over a
+2500 s run is read as: every axis is commanded the *absolute* attitude
+``0.1 deg`` from ``t = 0``, ``-0.1 deg`` from 300 s, ``0.0 deg`` from 600 s, and the sequence
+repeats (0.1 at 900 s, -0.1 at 1200 s, ... , 0.0 at 2400 s), all three axes at the same instants.
+The alternatives (a first step at 300 s, or no repetition) are one key away:
+``[commands] first_step_s`` and ``repeat``; or give explicit ``times_s`` / ``values_deg`` per axis
+in ``[commands.roll]``, ``[commands.pitch]``, ``[commands.yaw]``.
+
+TOML layout (every key optional; unknown keys are errors naming the key)::
+
+    [scenario]
+    duration_s = 2500.0            # a whole number of control periods
+    seed = 0                       # the run's seed (noise, dispersions)
+    control_period_s = 0.25
+    dynamics_step_s = 0.002        # RK-Gill step
+    tick_s = 1e-6                  # clock tick
+    model_file = "my_spacecraft.toml"   # default: the ETS-VI preset
+
+    [commands]
+    step_interval_s = 300.0
+    step_sequence_deg = [0.1, -0.1, 0.0]
+    first_step_s = 0.0
+    repeat = true
+    [commands.pitch]               # optional explicit schedule for one axis
+    times_s = [0.0, 500.0]
+    values_deg = [0.05, 0.0]
+
+    [initial]
+    attitude_deg = [0.0, 0.0, 0.0]
+    rate_deg_s = [0.0, 0.0, 0.0]
+    wheel_speed_rpm = [0.0, 0.0, 0.0, 0.0]
+
+    [[disturbances]]
+    kind = "step"                  # body torque from t_s on
+    t_s = 1000.0
+    torque_nm = [0.0, 0.01, 0.0]
+    [[disturbances]]
+    kind = "impulse"               # angular impulse delivered as a short torque pulse
+    t_s = 1500.0
+    impulse_nms = [0.5, 0.0, 0.0]
+    duration_s = 0.01
+
+    [dispersions]
+    thruster_force = 0.10          # relative 1-sigma (default: the model's value)
+    sensor_noise = true            # Earth sensor / RIGA noise on (quantisation always on)
+
+    [paddle]
+    angle_deg = 180.0              # gamma at t = 0
+    rate_deg_per_day = 0.0         # 360 = rotating once a day (model re-assembled every cycle)
+
+    [pitch_reference]
+    orbit_rate = false             # true: pitch command rotates at the orbit rate
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl import _validate as v
+from flexctl.errors import ParameterError
+
+__all__ = [
+    "AXES",
+    "CommandSchedule",
+    "Disturbance",
+    "Scenario",
+    "default_schedule",
+    "load_scenario",
+    "parse_scenario",
+]
+
+AXES = ("roll", "pitch", "yaw")
+
+
+def _unknown(table: Mapping[str, Any], prefix: str, allowed: tuple[str, ...]) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ParameterError(
+                f"{prefix}{key}", table[key], "is not a known key (allowed: " + ", ".join(allowed)
+                + ")",
+            )
+
+
+def _table(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    t = data.get(key, {})
+    if not isinstance(t, Mapping):
+        raise ParameterError(key, t, "must be a table")
+    return t
+
+
+def _vec(field_name: str, value: Any, n: int) -> tuple[float, ...]:
+    arr = v.matrix_shape(field_name, value, (n,))
+    return tuple(float(a) for a in arr)
+
+
+@dataclass(frozen=True)
+class CommandSchedule:
+    """Per-axis piecewise-constant attitude commands.
+
+    Parameters
+    ----------
+    times_s : tuple of 3 tuples of float
+        Step instants [s] per axis (roll, pitch, yaw), strictly increasing, >= 0.
+    values_deg : tuple of 3 tuples of float
+        Commanded attitude from each instant on [deg]; 0 before the first instant.
+    """
+
+    times_s: tuple[tuple[float, ...], ...]
+    values_deg: tuple[tuple[float, ...], ...]
+
+    def __post_init__(self) -> None:
+        if len(self.times_s) != 3 or len(self.values_deg) != 3:
+            raise ParameterError("commands", len(self.times_s), "needs 3 axes (roll, pitch, yaw)")
+        for ax, ts, vs in zip(AXES, self.times_s, self.values_deg, strict=True):
+            t = v.finite_array(f"commands.{ax}.times_s", list(ts), ndim=1)
+            val = v.finite_array(f"commands.{ax}.values_deg", list(vs), ndim=1)
+            if t.shape != val.shape:
+                raise ParameterError(
+                    f"commands.{ax}.values_deg", len(val), f"must have {len(t)} entries (times_s)"
+                )
+            if np.any(t < 0) or np.any(np.diff(t) <= 0):
+                raise ParameterError(
+                    f"commands.{ax}.times_s", t.tolist(), "must be >= 0 and strictly increasing"
+                )
+
+    def at(self, t_s: float) -> NDArray[np.float64]:
+        """Commanded attitude [rad] (roll, pitch, yaw) at ``t_s`` [s]."""
+        out = np.zeros(3)
+        for i in range(3):
+            k = int(np.searchsorted(self.times_s[i], t_s, side="right"))
+            if k:
+                out[i] = math.radians(self.values_deg[i][k - 1])
+        return out
+
+    def table(self, t_s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Commands [rad] at each instant of ``t_s``, shape (len(t_s), 3)."""
+        out = np.zeros((len(t_s), 3))
+        for i in range(3):
+            ts = np.asarray(self.times_s[i])
+            vals = np.radians(np.concatenate([[0.0], np.asarray(self.values_deg[i])]))
+            out[:, i] = vals[np.searchsorted(ts, t_s, side="right")]
+        return out
+
+
+def default_schedule(
+    duration_s: float,
+    interval_s: float = 300.0,
+    sequence_deg: tuple[float, ...] = (0.1, -0.1, 0.0),
+    first_step_s: float = 0.0,
+    repeat: bool = True,
+) -> CommandSchedule:
+    """The source's schedule (see the module docstring), the same on all three axes."""
+    interval_s = v.positive("commands.step_interval_s", interval_s)
+    first_step_s = v.nonnegative("commands.first_step_s", first_step_s)
+    if not sequence_deg:
+        raise ParameterError("commands.step_sequence_deg", [], "must not be empty")
+    times: list[float] = []
+    vals: list[float] = []
+    k = 0
+    while True:
+        t = first_step_s + k * interval_s
+        if t >= duration_s or (not repeat and k >= len(sequence_deg)):
+            break
+        times.append(t)
+        vals.append(float(sequence_deg[k % len(sequence_deg)]))
+        k += 1
+    return CommandSchedule((tuple(times),) * 3, (tuple(vals),) * 3)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external body torque.
+
+    Parameters
+    ----------
+    kind : {"step", "impulse"}
+        ``step``: ``torque_nm`` from ``t_s`` on. ``impulse``: angular impulse ``impulse_nms``
+        delivered as a constant torque ``impulse_nms / duration_s`` over ``[t_s, t_s +
+        duration_s)``.
+    t_s : float
+        Start [s], >= 0.
+    torque_nm : tuple of 3 floats
+        Step torque, body frame [N m].
+    impulse_nms : tuple of 3 floats
+        Angular impulse, body frame [N m s].
+    duration_s : float
+        Impulse duration [s], > 0 (default 0.01 s).
+    """
+
+    kind: str
+    t_s: float
+    torque_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    impulse_nms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    duration_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        v.one_of("disturbances.kind", self.kind, ("step", "impulse"))
+        v.nonnegative("disturbances.t_s", self.t_s)
+        v.positive("disturbances.duration_s", self.duration_s)
+        _vec("disturbances.torque_nm", self.torque_nm, 3)
+        _vec("disturbances.impulse_nms", self.impulse_nms, 3)
+
+    def window(self) -> tuple[float, float, NDArray[np.float64]]:
+        """(start [s], stop [s], torque [N m]) of the torque this disturbance applies."""
+        if self.kind == "step":
+            return self.t_s, math.inf, np.asarray(self.torque_nm, dtype=float)
+        return (self.t_s, self.t_s + self.duration_s,
+                np.asarray(self.impulse_nms, dtype=float) / self.duration_s)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One ETS-VI closed-loop run (see the module docstring for the TOML form).
+
+    Parameters
+    ----------
+    duration_s : float
+        Run length [s].
+    commands : CommandSchedule
+    seed : int
+        Seed of the run's ``numpy.random.Generator`` (noise, thruster dispersion).
+    control_period_s, dynamics_step_s, tick_s : float
+        Control period [s], RK-Gill step [s], clock tick [s].
+    initial_attitude_deg, initial_rate_deg_s : tuple of 3 floats
+        Initial attitude [deg] and rate [deg/s] (roll, pitch, yaw).
+    initial_wheel_speed_rpm : tuple of 4 floats
+    disturbances : tuple of Disturbance
+    thruster_force_dispersion : float or None
+        Relative 1-sigma thrust dispersion; None = the model's value.
+    sensor_noise : bool
+        Earth-sensor and RIGA noise on.
+    paddle_angle_deg : float
+        gamma at t = 0 [deg].
+    paddle_rate_deg_per_day : float
+        Paddle rotation rate [deg/day]; non-zero re-assembles the model every control cycle.
+    pitch_orbit_reference : bool
+        Add the orbit rate (times t) to the pitch command.
+    model_file : str or None
+        Spacecraft description file; None = the ETS-VI preset.
+    """
+
+    duration_s: float = 2500.0
+    commands: CommandSchedule = field(default_factory=lambda: default_schedule(2500.0))
+    seed: int = 0
+    control_period_s: float = 0.25
+    dynamics_step_s: float = 0.002
+    tick_s: float = 1e-6
+    initial_attitude_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_rate_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_wheel_speed_rpm: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    disturbances: tuple[Disturbance, ...] = ()
+    thruster_force_dispersion: float | None = None
+    sensor_noise: bool = True
+    paddle_angle_deg: float = 180.0
+    paddle_rate_deg_per_day: float = 0.0
+    pitch_orbit_reference: bool = False
+    model_file: str | None = None
+
+    def __post_init__(self) -> None:
+        d = v.positive("scenario.duration_s", self.duration_s)
+        p = v.positive("scenario.control_period_s", self.control_period_s)
+        v.positive("scenario.dynamics_step_s", self.dynamics_step_s)
+        tick = v.positive("scenario.tick_s", self.tick_s)
+        n = round(d / p)
+        if abs(n * p - d) > 1e-9 * d:
+            raise ParameterError("scenario.duration_s", d, f"must be a whole number of {p:g} s")
+        for name, period in (("control_period_s", p), ("dynamics_step_s", self.dynamics_step_s)):
+            k = round(period / tick)
+            if k < 1 or abs(k * tick - period) > 1e-9 * period:
+                raise ParameterError(
+                    f"scenario.{name}", period, f"must be a whole number of ticks ({tick:g} s)"
+                )
+        q = p / self.dynamics_step_s
+        if abs(q - round(q)) > 1e-9 * q:
+            raise ParameterError(
+                "scenario.dynamics_step_s", self.dynamics_step_s,
+                "must divide the control period",
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError("scenario.seed", self.seed, "must be an integer >= 0")
+        _vec("initial.attitude_deg", self.initial_attitude_deg, 3)
+        _vec("initial.rate_deg_s", self.initial_rate_deg_s, 3)
+        _vec("initial.wheel_speed_rpm", self.initial_wheel_speed_rpm, 4)
+        if self.thruster_force_dispersion is not None:
+            disp = v.nonnegative("dispersions.thruster_force", self.thruster_force_dispersion)
+            if disp >= 0.5:
+                raise ParameterError("dispersions.thruster_force", disp, "must be < 0.5")
+        for name in ("sensor_noise", "pitch_orbit_reference"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "must be true or false")
+        v.finite("paddle.angle_deg", self.paddle_angle_deg)
+        v.finite("paddle.rate_deg_per_day", self.paddle_rate_deg_per_day)
+
+    @property
+    def n_cycles(self) -> int:
+        """Number of control cycles in the run."""
+        return round(self.duration_s / self.control_period_s)
+
+    def paddle_angle_rad(self, t_s: float) -> float:
+        """gamma(t) [rad]."""
+        return math.radians(self.paddle_angle_deg + self.paddle_rate_deg_per_day * t_s / 86400.0)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+_TOP = ("scenario", "commands", "initial", "disturbances", "dispersions", "paddle",
+        "pitch_reference")
+
+
+def parse_scenario(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document (errors name the key)."""
+    _unknown(data, "", _TOP)
+    sc = _table(data, "scenario")
+    _unknown(sc, "scenario.", ("duration_s", "seed", "control_period_s", "dynamics_step_s",
+                               "tick_s", "model_file"))
+    kw: dict[str, Any] = {}
+    for key in ("duration_s", "control_period_s", "dynamics_step_s", "tick_s"):
+        if key in sc:
+            kw[key] = v.finite(f"scenario.{key}", sc[key])
+    if "seed" in sc:
+        kw["seed"] = sc["seed"]
+    if "model_file" in sc:
+        mf = sc["model_file"]
+        if not isinstance(mf, str) or not mf:
+            raise ParameterError("scenario.model_file", mf, "must be a file name")
+        path = Path(mf)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        kw["model_file"] = str(path)
+    duration = kw.get("duration_s", 2500.0)
+
+    cm = _table(data, "commands")
+    _unknown(cm, "commands.", ("step_interval_s", "step_sequence_deg", "first_step_s", "repeat",
+                               *AXES))
+    seq = cm.get("step_sequence_deg", [0.1, -0.1, 0.0])
+    seq_arr = v.finite_array("commands.step_sequence_deg", seq, ndim=1)
+    repeat = cm.get("repeat", True)
+    if not isinstance(repeat, bool):
+        raise ParameterError("commands.repeat", repeat, "must be true or false")
+    base = default_schedule(
+        float(duration), cm.get("step_interval_s", 300.0), tuple(float(s) for s in seq_arr),
+        cm.get("first_step_s", 0.0), repeat,
+    )
+    times = list(base.times_s)
+    vals = list(base.values_deg)
+    for i, ax in enumerate(AXES):
+        if ax in cm:
+            at = _table(cm, ax)
+            _unknown(at, f"commands.{ax}.", ("times_s", "values_deg"))
+            for key in ("times_s", "values_deg"):
+                if key not in at:
+                    raise ParameterError(f"commands.{ax}.{key}", None, "is missing",
+                                         show_value=False)
+            times[i] = tuple(float(x) for x in
+                             v.finite_array(f"commands.{ax}.times_s", at["times_s"], ndim=1))
+            vals[i] = tuple(float(x) for x in
+                            v.finite_array(f"commands.{ax}.values_deg", at["values_deg"], ndim=1))
+    kw["commands"] = CommandSchedule(tuple(times), tuple(vals))
+
+    ini = _table(data, "initial")
+    _unknown(ini, "initial.", ("attitude_deg", "rate_deg_s", "wheel_speed_rpm"))
+    if "attitude_deg" in ini:
+        kw["initial_attitude_deg"] = _vec("initial.attitude_deg", ini["attitude_deg"], 3)
+    if "rate_deg_s" in ini:
+        kw["initial_rate_deg_s"] = _vec("initial.rate_deg_s", ini["rate_deg_s"], 3)
+    if "wheel_speed_rpm" in ini:
+        kw["initial_wheel_speed_rpm"] = _vec("initial.wheel_speed_rpm", ini["wheel_speed_rpm"], 4)
+
+    dist_raw = data.get("disturbances", [])
+    if not isinstance(dist_raw, list):
+        raise ParameterError("disturbances", dist_raw, "must be an array of tables")
+    dists = []
+    for j, d in enumerate(dist_raw):
+        if not isinstance(d, Mapping):
+            raise ParameterError(f"disturbances[{j}]", d, "must be a table")
+        _unknown(d, f"disturbances[{j}].", ("kind", "t_s", "torque_nm", "impulse_nms",
+                                            "duration_s"))
+        if "kind" not in d or "t_s" not in d:
+            raise ParameterError(f"disturbances[{j}]", dict(d), "needs kind and t_s")
+        dk: dict[str, Any] = {"kind": d["kind"], "t_s": v.finite(f"disturbances[{j}].t_s",
+                                                                 d["t_s"])}
+        for key in ("torque_nm", "impulse_nms"):
+            if key in d:
+                dk[key] = _vec(f"disturbances[{j}].{key}", d[key], 3)
+        if "duration_s" in d:
+            dk["duration_s"] = v.finite(f"disturbances[{j}].duration_s", d["duration_s"])
+        try:
+            dists.append(Disturbance(**dk))
+        except ParameterError as exc:
+            raise ParameterError(exc.field.replace("disturbances", f"disturbances[{j}]"),
+                                 exc.value, exc.rule) from None
+    kw["disturbances"] = tuple(dists)
+
+    dp = _table(data, "dispersions")
+    _unknown(dp, "dispersions.", ("thruster_force", "sensor_noise"))
+    if "thruster_force" in dp:
+        kw["thruster_force_dispersion"] = v.finite("dispersions.thruster_force",
+                                                   dp["thruster_force"])
+    if "sensor_noise" in dp:
+        if not isinstance(dp["sensor_noise"], bool):
+            raise ParameterError("dispersions.sensor_noise", dp["sensor_noise"],
+                                 "must be true or false")
+        kw["sensor_noise"] = dp["sensor_noise"]
+
+    pd = _table(data, "paddle")
+    _unknown(pd, "paddle.", ("angle_deg", "rate_deg_per_day"))
+    if "angle_deg" in pd:
+        kw["paddle_angle_deg"] = v.finite("paddle.angle_deg", pd["angle_deg"])
+    if "rate_deg_per_day" in pd:
+        kw["paddle_rate_deg_per_day"] = v.finite("paddle.rate_deg_per_day",
+                                                 pd["rate_deg_per_day"])
+    pr = _table(data, "pitch_reference")
+    _unknown(pr, "pitch_reference.", ("orbit_rate",))
+    if "orbit_rate" in pr:
+        if not isinstance(pr["orbit_rate"], bool):
+            raise ParameterError("pitch_reference.orbit_rate", pr["orbit_rate"],
+                                 "must be true or false")
+        kw["pitch_orbit_reference"] = pr["orbit_rate"]
+    return Scenario(**kw)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (see the module docstring)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError("--scenario", str(p), f"cannot be read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("--scenario", str(p), f"is not valid TOML ({exc})") from None
+    return parse_scenario(data, base_dir=p.parent)

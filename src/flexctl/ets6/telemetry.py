@@ -1,0 +1,160 @@
+"""Telemetry of an ETS-VI closed-loop run: arrays at the control rate, as a pandas DataFrame.
+
+Column names carry their units: ``t_s``; ``roll_deg``, ``pitch_deg``, ``yaw_deg`` (true
+attitude); ``roll_rate_deg_s`` ...; ``roll_cmd_deg`` ...; ``torque_cmd_roll_nm`` ...;
+``thruster_counts_1`` ... ``_6`` (counts fired in the cycle starting at ``t_s``, 1 count = 1 ms);
+``wheel_speed_rpm_1`` ... ``_4``; ``tacho_pulses_1`` ... ``_4`` (pulses counted over the cycle
+ending at ``t_s``); ``pitch_est_deg``, ``pitch_rate_est_deg_s`` (pitch filter),
+``pitch_sensor_deg``, ``riga_rate_deg_s`` (raw, quantised); ``pacc_1_m_s2`` ... ``_6``;
+``x_cg_1_m`` ... ``_3`` (translation); the modal coordinates ``eta_<paddle>_<j>_sqrtkg_m``; and
+``h_total_roll_nms`` ... (angular momentum of body, paddles and wheels).
+
+Row ``k`` is sampled at ``t_k = k * dt`` before the cycle's commands are applied; the last row is
+the final state (its commands are computed but not applied). Storage is float64 arrays of shape
+(rows, runs, columns): about 5 MB for 2500 s at 4 Hz (one run).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from flexctl._validate import one_of
+from flexctl.errors import ParameterError
+
+__all__ = ["Telemetry", "summary"]
+
+_AX = ("roll", "pitch", "yaw")
+_RPM = 30.0 / np.pi
+
+
+def _columns(dof_names: list[str]) -> list[str]:
+    cols = ["t_s"]
+    cols += [f"{a}_deg" for a in _AX]
+    cols += [f"{a}_rate_deg_s" for a in _AX]
+    cols += [f"{a}_cmd_deg" for a in _AX]
+    cols += [f"torque_cmd_{a}_nm" for a in _AX]
+    cols += [f"thruster_counts_{i}" for i in range(1, 7)]
+    cols += [f"wheel_speed_rpm_{i}" for i in range(1, 5)]
+    cols += [f"tacho_pulses_{i}" for i in range(1, 5)]
+    cols += ["pitch_est_deg", "pitch_rate_est_deg_s", "pitch_sensor_deg", "riga_rate_deg_s"]
+    cols += [f"pacc_{i}_m_s2" for i in range(1, 7)]
+    cols += [f"x_cg_{i}_m" for i in range(1, 4)]
+    cols += [f"{name}_sqrtkg_m" for name in dof_names[6:]]
+    cols += [f"h_total_{a}_nms" for a in _AX]
+    return cols
+
+
+@dataclass(eq=False)
+class Telemetry:
+    """Logged signals of a (batch of) closed-loop run(s).
+
+    Attributes
+    ----------
+    data : ndarray, shape (rows, runs, columns)
+    columns : list of str
+    """
+
+    data: NDArray[np.float64]
+    columns: list[str]
+
+    @classmethod
+    def allocate(cls, rows: int, runs: int, n_dof: int, dt: float,
+                 dof_names: list[str]) -> Telemetry:
+        """Empty telemetry for ``rows`` samples of ``runs`` runs."""
+        if len(dof_names) != n_dof:
+            raise ParameterError("dof_names", len(dof_names), f"must have {n_dof} entries")
+        cols = _columns(dof_names)
+        data = np.zeros((rows, runs, len(cols)))
+        data[:, :, 0] = np.arange(rows)[:, None] * dt
+        return cls(data, cols)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs."""
+        return int(self.data.shape[1])
+
+    def record(self, k: int, *, x: NDArray[np.float64], command: NDArray[np.float64],
+               torque_cmd: NDArray[np.float64], counts: NDArray[np.int64],
+               wheel_speed: NDArray[np.float64], pulses: NDArray[np.int64],
+               pitch_est: NDArray[np.float64], pitch_rate_est: NDArray[np.float64],
+               pitch_sensor: NDArray[np.float64], riga: NDArray[np.float64],
+               pacc: NDArray[np.float64], momentum: NDArray[np.float64]) -> None:
+        """Store row ``k`` (all arrays have the run axis first; angles in rad, SI)."""
+        nd = x.shape[1] // 2
+        row = self.data[k]
+        d = np.degrees
+        row[:, 1:4] = d(x[:, 3:6])
+        row[:, 4:7] = d(x[:, nd + 3: nd + 6])
+        row[:, 7:10] = d(command)
+        row[:, 10:13] = torque_cmd
+        row[:, 13:19] = counts
+        row[:, 19:23] = wheel_speed * _RPM
+        row[:, 23:27] = pulses
+        row[:, 27] = d(pitch_est)
+        row[:, 28] = d(pitch_rate_est)
+        row[:, 29] = d(pitch_sensor)
+        row[:, 30] = d(riga)
+        row[:, 31:37] = pacc
+        row[:, 37:40] = x[:, 0:3]
+        row[:, 40:40 + nd - 6] = x[:, 6:nd]
+        row[:, 40 + nd - 6: 43 + nd - 6] = momentum
+
+    def frame(self, run: int = 0) -> pd.DataFrame:
+        """The telemetry of one run as a DataFrame (counts and pulses as integers)."""
+        if not 0 <= run < self.n_runs:
+            raise ParameterError("run", run, f"must be in [0, {self.n_runs})")
+        df = pd.DataFrame(self.data[:, run, :], columns=self.columns)
+        ints = [c for c in self.columns if c.startswith(("thruster_counts_", "tacho_pulses_"))]
+        df[ints] = df[ints].round().astype(np.int64)
+        return df
+
+    def write(self, path: str | Path, fmt: str = "parquet", run: int = 0) -> Path:
+        """Write one run to ``path`` as Parquet (default) or CSV."""
+        one_of("--format", fmt, ("parquet", "csv"))
+        p = Path(path)
+        df = self.frame(run)
+        if fmt == "parquet":
+            df.to_parquet(p, index=False)
+        else:
+            df.to_csv(p, index=False)
+        return p
+
+
+def summary(tel: Telemetry, run: int = 0, count_s: float = 0.001) -> dict[str, Any]:
+    """Key figures of one run (plain floats / lists, JSON-ready).
+
+    ``max_abs_attitude_error_deg`` is ``max |attitude - command|`` over the whole run (it includes
+    the transient after each command step); ``max_abs_attitude_error_settled_deg`` leaves out the
+    first 150 s after each change of the command.
+    """
+    df = tel.frame(run)
+    att = df[[f"{a}_deg" for a in _AX]].to_numpy()
+    cmd = df[[f"{a}_cmd_deg" for a in _AX]].to_numpy()
+    err = np.abs(att - cmd)
+    t = df["t_s"].to_numpy()
+    changes = t[1:][np.any(np.diff(cmd, axis=0) != 0.0, axis=1)]
+    settled = np.ones(len(t), dtype=bool)
+    for tc in np.concatenate([[0.0], changes]):
+        settled &= ~((t >= tc) & (t < tc + 150.0))
+    counts = df[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()
+    speeds = df[[f"wheel_speed_rpm_{i}" for i in range(1, 5)]].to_numpy()
+    h = df[[f"h_total_{a}_nms" for a in _AX]].to_numpy()
+    return {
+        "sim_time_s": float(t[-1]),
+        "final_attitude_deg": att[-1].tolist(),
+        "max_abs_attitude_error_deg": err.max(axis=0).tolist(),
+        "max_abs_attitude_error_settled_deg": (
+            err[settled].max(axis=0).tolist() if settled.any() else [0.0, 0.0, 0.0]
+        ),
+        "rms_attitude_error_deg": np.sqrt(np.mean(err**2, axis=0)).tolist(),
+        "thruster_on_time_s": float(counts[:-1].sum() * count_s),
+        "thruster_counts_total": counts[:-1].sum(axis=0).astype(int).tolist(),
+        "max_wheel_speed_rpm": float(np.abs(speeds).max()),
+        "final_angular_momentum_nms": h[-1].tolist(),
+    }
