@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.optimize
@@ -113,7 +114,7 @@ def _problem(params: Sequence[BalloonParams], kc: float, form: str) -> _Problem:
     return _Problem(np.array(nums), np.array(dens), np.array(w1), np.array(excl))
 
 
-def _batched_roots(polys: NDArray[np.float64]) -> NDArray[np.complex128]:
+def _batched_roots(polys: NDArray[np.float64]) -> NDArray[Any]:
     """Roots of monic polynomials (rows, highest power first) as companion eigenvalues."""
     S, n1 = polys.shape
     n = n1 - 1
@@ -132,7 +133,7 @@ def _mul_quadratic(a: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np
     return out
 
 
-def _horner(a: NDArray[np.float64], s: NDArray[np.complex128]) -> NDArray[np.complex128]:
+def _horner(a: NDArray[np.float64], s: NDArray[Any]) -> NDArray[Any]:
     """Row-wise polynomial values ``a[i](s[i])``."""
     out = np.zeros(a.shape[0], dtype=complex)
     for k in range(a.shape[1]):
