@@ -10,9 +10,13 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
+from flexctl.cli import ets6_model
+
 __all__ = ["register"]
 
-_COMMAND_MODULES: list[Callable[[argparse._SubParsersAction], None]] = []
+_COMMAND_MODULES: list[Callable[[argparse._SubParsersAction], None]] = [
+    ets6_model.register,
+]
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -74,9 +74,14 @@ AXES_ROTATION = ("roll", "pitch", "yaw")
 class SecondOrder(Protocol):
     """What :func:`modal_table` needs from a model."""
 
-    M: Array
-    D: Array
-    K: Array
+    @property
+    def M(self) -> Array: ...
+
+    @property
+    def D(self) -> Array: ...
+
+    @property
+    def K(self) -> Array: ...
 
     @property
     def n_rigid(self) -> int: ...
@@ -241,6 +246,18 @@ def _rigid_names(r_shapes: Array, tmap: Array, rmap: Array) -> list[str]:
     return names
 
 
+def _rigid_order(r_shapes: Array, tmap: Array, rmap: Array) -> list[int]:
+    """Rigid modes: translations x, y, z first, then rotations roll, pitch, yaw."""
+    keys = []
+    for k in range(r_shapes.shape[1]):
+        t, q = tmap @ r_shapes[:, k], rmap @ r_shapes[:, k]
+        if np.linalg.norm(t) >= np.linalg.norm(q):
+            keys.append((0, int(np.argmax(np.abs(t)))))
+        else:
+            keys.append((1, int(np.argmax(np.abs(q)))))
+    return sorted(range(len(keys)), key=lambda k: keys[k])
+
+
 def modal_table(model: SecondOrder, *, labelling: Labelling | None = None) -> ModalTable:
     """System modes of a second-order model (full, rotational, paddle-frame or reduced).
 
@@ -280,6 +297,7 @@ def modal_table(model: SecondOrder, *, labelling: Labelling | None = None) -> Mo
     # rigid shapes
     mu, vr = np.linalg.eigh(mrr)
     r_shapes = vr / np.sqrt(mu)
+    r_shapes = r_shapes[:, _rigid_order(r_shapes, model.translation_map(), model.rotation_map())]
     phi = np.zeros((n, n))
     phi[:nr, :nr] = r_shapes
     phi[:nr, nr:] = -g @ psi
