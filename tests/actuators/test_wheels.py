@@ -83,7 +83,7 @@ def test_body_torque_equals_command_on_average(params):
     tc = np.array([[0.03, -0.02, 0.01], [0.0, 0.0, -0.04], [0.005, 0.0, 0.0]])
     w, _, log = simulate_loop(params, tc, 400)
     avg = log[200:].sum(axis=0) / (200 * params.control_period_s)
-    np.testing.assert_allclose(avg, tc, atol=5e-4)
+    np.testing.assert_allclose(avg, tc, atol=1e-4)  # measured error ~2e-5 N m
 
 
 # --------------------------------------------------------------------------- exact segment

@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from flexctl.sensors.pacc import PaccParams, pacc_output_matrix, pacc_outputs
+from flexctl.sensors.pacc import generalized_accelerations, pacc_output_matrix, pacc_outputs
 from flexctl.sensors.pitch import (
     IruMeasurement,
     PitchMeasurement,
@@ -24,7 +24,7 @@ from flexctl.sensors.pitch_filter import (
 )
 
 __all__ = [
-    "PaccParams",
+    "generalized_accelerations",
     "pacc_output_matrix",
     "pacc_outputs",
     "IruMeasurement",
