@@ -256,18 +256,28 @@ class _Loop:
         pitch_est = self.filt.angle
         if setup.scenario.pitch_orbit_reference:
             pitch_est = pitch_est + sens.orbit_rate_rad_s * t_s
-        tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
-        self.tacho_phase = tacho.phase
-        command = np.broadcast_to(self.cmd_table[k], (n, 3))
+        wheels_idle = not (self.wheel_speed.any() or self.momentum_cmd.any())
+        if wheels_idle and not self.angle_inc.any():  # no rotation: no pulses (same result)
+            pulses = np.zeros((n, 4), dtype=np.int64)
+            measured_speed = np.zeros((n, 4))
+        else:
+            tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
+            self.tacho_phase = tacho.phase
+            pulses, measured_speed = tacho.pulses, tacho.measured_speed
+        command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
+        att_m = np.empty((n, 3))
+        att_m[:, 0], att_m[:, 1], att_m[:, 2] = iru.angle[:, 0], pitch_est, iru.angle[:, 1]
+        rate_m = np.empty((n, 3))
+        rate_m[:, 0], rate_m[:, 1], rate_m[:, 2] = iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]
         meas = Measurements(
             t_s=t_s,
-            attitude_rad=np.stack([iru.angle[:, 0], pitch_est, iru.angle[:, 1]], axis=1),
-            rate_rad_s=np.stack([iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]], axis=1),
+            attitude_rad=att_m,
+            rate_rad_s=rate_m,
             command_rad=command,
             pitch_sensor_rad=pm.angle,
             riga_rate_rad_s=pm.rate,
             pacc_m_s2=pacc,
-            wheel_speed_rad_s=tacho.measured_speed,
+            wheel_speed_rad_s=measured_speed,
         )
         cmds, self.cstate = self.controller.step(self.cstate, meas)
         torque_log = np.zeros((n, 3))
@@ -282,18 +292,16 @@ class _Loop:
                 self.residue, self.fired_total = pw.residue, pw.fired_total
         wheel_cmd = cmds.wheel_torque_nm
         seg = None
-        if wheel_cmd is not None or np.any(self.wheel_speed != 0.0) or np.any(
-            self.momentum_cmd != 0.0
-        ):
+        if wheel_cmd is not None or not wheels_idle:
             wtq = np.zeros((n, 3)) if wheel_cmd is None else np.asarray(wheel_cmd, dtype=float)
             torque_log += wtq
-            wc = wheel_control_step(self.momentum_cmd, wtq, tacho.measured_speed, setup.wheels)
+            wc = wheel_control_step(self.momentum_cmd, wtq, measured_speed, setup.wheels)
             if apply:
                 self.momentum_cmd = wc.momentum_cmd
             seg = wheel_segment(self.wheel_speed, wc.motor_torque, self.period_s, setup.wheels)
         self.tel.record(
             k, x=x, command=command, torque_cmd=torque_log, counts=counts,
-            wheel_speed=self.wheel_speed, pulses=tacho.pulses, pitch_est=pitch_est,
+            wheel_speed=self.wheel_speed, pulses=pulses, pitch_est=pitch_est,
             pitch_rate_est=self.filt.rate, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
             momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ (
                 setup.wheels.inertia * setup.wheels.distribution.T),
@@ -320,7 +328,7 @@ class _Loop:
                 amp.append(np.tile(tq3, (n, 1)))
                 start.append(np.full((n, 3), sa))
                 stop.append(np.full((n, 3), sb))
-        prof = InputProfile(L, np.zeros((n, N_INPUTS)), np.concatenate(cols),
+        prof = InputProfile.unchecked(L, np.zeros((n, N_INPUTS)), np.concatenate(cols),
                             np.concatenate(amp, axis=1), np.concatenate(start, axis=1),
                             np.concatenate(stop, axis=1))
         if apply:

@@ -91,6 +91,20 @@ class InputProfile:
         empty = np.zeros((n, 0))
         return cls(length, u0, np.zeros(0, dtype=np.int64), empty, empty, empty)
 
+    @classmethod
+    def unchecked(
+        cls, length: int, u0: NDArray[np.float64], cols: NDArray[np.int64],
+        amp: NDArray[np.float64], start: NDArray[np.float64], stop: NDArray[np.float64],
+    ) -> InputProfile:
+        """Build without validation, for engine-internal callers that construct the arrays
+        themselves (float64 / int64, the shapes and edge bounds of the class docstring). User
+        input goes through the validating constructor."""
+        obj = object.__new__(cls)
+        for name, val in (("length", length), ("u0", u0), ("cols", cols), ("amp", amp),
+                          ("start", start), ("stop", stop)):
+            object.__setattr__(obj, name, val)
+        return obj
+
     @property
     def n_runs(self) -> int:
         """Batch size N."""
