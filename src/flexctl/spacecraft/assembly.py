@@ -60,7 +60,7 @@ def inertia_from_parts(desc: SpacecraftDescription, gamma_rad: float) -> Array:
         c = a.dcm(g)
         q = a.interface_point + c.T @ a.cg_offset
         inertia += c.T @ a.inertia @ c + a.mass * (float(q @ q) * np.eye(3) - np.outer(q, q))
-    return inertia
+    return 0.5 * (inertia + inertia.T)  # exactly symmetric (rounding in C^T I C)
 
 
 def _table_correction(desc: SpacecraftDescription, gamma_rad: float) -> Array:
@@ -70,6 +70,7 @@ def _table_correction(desc: SpacecraftDescription, gamma_rad: float) -> Array:
         return np.zeros((3, 3))
     corr = np.array([tab.inertia[k] - inertia_from_parts(desc, float(tab.angles_rad[k]))
                      for k in range(tab.angles_rad.size)])
+    corr = 0.5 * (corr + np.swapaxes(corr, 1, 2))
     if corr.shape[0] == 1:
         return np.asarray(corr[0])
     g = math.fmod(gamma_rad, 2 * math.pi) % (2 * math.pi)
