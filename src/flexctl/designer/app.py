@@ -400,70 +400,70 @@ class DesignerApp:
         # widgets
         lk = math.log10(self.state.gain)
         self.gain_slider = pn.widgets.FloatSlider(
-            name="log10 K (loop gain)", start=math.floor(lk) - 3, end=math.ceil(lk) + 3,
+            label="log10 K (loop gain)", start=math.floor(lk) - 3, end=math.ceil(lk) + 3,
             step=0.01, value=lk, css_classes=["gain-slider"], width=300,
         )
         self.gain_slider.param.watch(self._on_slider, "value")
-        self.gain_entry = pn.widgets.TextInput(name="K", value="", css_classes=["gain-entry"],
+        self.gain_entry = pn.widgets.TextInput(label="K", value="", css_classes=["gain-entry"],
                                                width=140)
         self.gain_entry.param.watch(self._on_gain_text, "value")
 
         self.k_inputs = [
-            pn.widgets.TextInput(name=n, value="", width=90, css_classes=[f"k-input-{n}"])
+            pn.widgets.TextInput(label=n, value="", width=90, css_classes=[f"k-input-{n}"])
             for n in ("K1", "K2", "K3")
         ]
-        self.k_apply = pn.widgets.Button(name="apply K1/K2/K3", css_classes=["k-apply"])
+        self.k_apply = pn.widgets.Button(label="apply K1/K2/K3", css_classes=["k-apply"])
         self.k_apply.on_click(self._on_k_apply)
 
         self.param_sliders: list[pn.widgets.FloatSlider] = []
         for name, value in plant.parameters:
-            sl = pn.widgets.FloatSlider(name=name, start=0.5 * value, end=2.0 * value,
+            sl = pn.widgets.FloatSlider(label=name, start=0.5 * value, end=2.0 * value,
                                         value=value, step=value / 100, width=300,
                                         css_classes=[f"param-{name}"])
             sl.param.watch(self._param_cb(name), "value_throttled")
             self.param_sliders.append(sl)
 
         self.expr_input = pn.widgets.TextInput(
-            name="loop (balloon, ets6-roll|pitch|yaw or TF expression)",
+            label="loop (balloon, ets6-roll|pitch|yaw or TF expression)",
             value=self.state.loop.expression or "", css_classes=["expr-input"], width=300,
         )
-        self.expr_apply = pn.widgets.Button(name="open loop", css_classes=["expr-apply"])
+        self.expr_apply = pn.widgets.Button(label="open loop", css_classes=["expr-apply"])
         self.expr_apply.on_click(self._on_expr)
         self.form_select = pn.widgets.Select(
-            name="balloon model", options=["full", "simplified"], value=self.state.loop.form,
+            label="balloon model", options=["full", "simplified"], value=self.state.loop.form,
             visible=self.state.loop.kind == "balloon", width=160, css_classes=["form-select"],
         )
         self.form_select.param.watch(self._on_form, "value")
 
-        self.root_text = pn.widgets.TextInput(name="location (e.g. -2 or -1+2j)", value="-1",
+        self.root_text = pn.widgets.TextInput(label="location (e.g. -2 or -1+2j)", value="-1",
                                               css_classes=["root-location"], width=160)
-        self.add_zero = pn.widgets.Button(name="add zero", css_classes=["add-zero"])
-        self.add_pole = pn.widgets.Button(name="add pole", css_classes=["add-pole"])
+        self.add_zero = pn.widgets.Button(label="add zero", css_classes=["add-zero"])
+        self.add_pole = pn.widgets.Button(label="add pole", css_classes=["add-pole"])
         self.add_zero.on_click(lambda _e: self.apply(AddRoot("zero", self.root_text.value or "")))
         self.add_pole.on_click(lambda _e: self.apply(AddRoot("pole", self.root_text.value or "")))
-        self.root_select = pn.widgets.Select(name="compensator root", options=[], width=200)
-        self.remove_root = pn.widgets.Button(name="remove", css_classes=["remove-root"])
+        self.root_select = pn.widgets.Select(label="compensator root", options=[], width=200)
+        self.remove_root = pn.widgets.Button(label="remove", css_classes=["remove-root"])
         self.remove_root.on_click(self._on_remove)
 
         self.req_inputs = [
-            pn.widgets.TextInput(name=label, value="", width=95, css_classes=[f"req-{key}"])
+            pn.widgets.TextInput(label=label, value="", width=95, css_classes=[f"req-{key}"])
             for key, label in (("zeta_min", "min zeta"), ("ts_max", "max ts [s]"),
                                ("wn_min", "min wn [rad/s]"))
         ]
-        self.req_apply = pn.widgets.Button(name="apply requirements", css_classes=["req-apply"])
+        self.req_apply = pn.widgets.Button(label="apply requirements", css_classes=["req-apply"])
         self.req_apply.on_click(self._on_requirements)
 
         rob = self.state.robustness
         self.rob_select = pn.widgets.Select(
-            name="robustness parameter",
+            label="robustness parameter",
             options=[_OFF, *robustness_parameters(self.state.loop)],
             value=rob.parameter or _OFF, width=180,
         )
-        self.rob_spread = pn.widgets.TextInput(name="+- fraction", value=f"{rob.spread:g}",
+        self.rob_spread = pn.widgets.TextInput(label="+- fraction", value=f"{rob.spread:g}",
                                                width=80)
-        self.rob_apply = pn.widgets.Button(name="apply overlay", css_classes=["rob-apply"])
+        self.rob_apply = pn.widgets.Button(label="apply overlay", css_classes=["rob-apply"])
         self.rob_apply.on_click(self._on_robustness)
-        self.tune_button = pn.widgets.Button(name="run robust tuner", button_type="primary",
+        self.tune_button = pn.widgets.Button(label="run robust tuner", color="primary",
                                              css_classes=["tune"],
                                              visible=self.state.loop.kind == "balloon")
         self.tune_button.on_click(self._on_tune)

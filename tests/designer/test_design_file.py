@@ -1,0 +1,72 @@
+"""Design JSON export/import round trips and refuses malformed files with one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from flexctl.designer import design_file
+from flexctl.designer.plant import LoopSpec
+from flexctl.designer.state import (
+    AddRoot,
+    SetBalloonGains,
+    SetGain,
+    SetPlantParam,
+    SetRequirements,
+    initial_state,
+    update,
+)
+from flexctl.errors import ParameterError
+
+
+def test_balloon_design_round_trip_and_cli_keys() -> None:
+    s = initial_state(LoopSpec(kind="balloon"))
+    s = update(update(s, SetBalloonGains(0.3, 16.0, 0.2)), SetGain(4.0))
+    s = update(s, SetPlantParam("I_T", 12.0))
+    s = update(s, SetRequirements(zeta_min="0.05"))
+    text = design_file.dumps(s)
+    d = json.loads(text)
+    assert d["kc"] == 4.0 and d["preset"] == "30cm"
+    assert d["compensator"] == pytest.approx({"K1": 0.3, "K2": 16.0, "K3": 0.2})
+    back = design_file.loads(text, current=s)
+    assert back.loop == s.loop and back.gain == s.gain
+    assert back.requirements == s.requirements
+    for a, b in zip(back.zeros + back.poles, s.zeros + s.poles, strict=True):
+        assert a == pytest.approx(b, rel=1e-15)
+
+
+def test_balloon_design_not_in_k_form_cannot_be_exported() -> None:
+    s = update(initial_state(LoopSpec(kind="balloon")), SetBalloonGains(0.3, 16.0, 0.2))
+    s = update(s, AddRoot("pole", "-30"))
+    with pytest.raises(ParameterError, match="K1/K2/K3"):
+        design_file.dumps(s)
+
+
+def test_expression_design_round_trip() -> None:
+    s = initial_state(LoopSpec(kind="expr", expression="(s+2)/(s*(s^2+2*s+5))"))
+    s = update(update(s, AddRoot("zero", "-1+1j")), SetGain(2.0))
+    back = design_file.loads(design_file.dumps(s))
+    assert back.loop == s.loop and back.zeros == s.zeros and back.gain == 2.0
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("{not json", "valid JSON"),
+        ("[1, 2]", "JSON object"),
+        ('{"loop": {"kind": "expr", "expression": "s+("}, "gain": 1,'
+         ' "compensator_roots": {"zeros": [], "poles": []}}', "expression"),
+        ('{"loop": {"kind": "coefficients", "num": [1], "den": [1, 1]}, "gain": -1,'
+         ' "compensator_roots": {"zeros": [], "poles": []}}', "design.gain"),
+        ('{"loop": {"kind": "coefficients", "num": [1], "den": [1, 1]}, "gain": NaN,'
+         ' "compensator_roots": {"zeros": [], "poles": []}}', "NaN"),
+        ('{"loop": {"kind": "coefficients", "num": [1], "den": [1, 1]}, "gain": 1,'
+         ' "compensator_roots": {"zeros": [[1]], "poles": []}}', "design.zeros"),
+        ('{"loop": {"kind": "balloon", "params": {"I_T": -1}}, "gain": 1,'
+         ' "compensator_roots": {"zeros": [], "poles": []}}', "I_T"),
+    ],
+)
+def test_malformed_design_files(text: str, match: str) -> None:
+    with pytest.raises(ParameterError if match != "expression" else Exception, match=match):
+        design_file.loads(text)
