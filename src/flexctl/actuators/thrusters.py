@@ -55,6 +55,7 @@ the exact matrix-exponential propagation; or, if the plant input must stay piece
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -514,34 +515,32 @@ def pwm_step(
     """
     res = np.asarray(residue, dtype=float)
     cmd = np.asarray(command_counts, dtype=float)
-    if not np.all(np.isfinite(cmd)):
-        raise ParameterError("pwm.command_counts", cmd[~np.isfinite(cmd)][0], "must be finite")
-    if not np.all(np.isfinite(res)):
-        raise ParameterError("pwm.residue", res[~np.isfinite(res)][0], "must be finite")
     w = res + cmd
+    if not math.isfinite(float(np.sum(w))):
+        for name, arr in (("command_counts", cmd), ("residue", res)):
+            if not np.all(np.isfinite(arr)):
+                raise ParameterError(f"pwm.{name}", arr[~np.isfinite(arr)].flat[0],
+                                     "must be finite")
     mag = np.abs(w)
     positive = w > 0.0
     cut = mag > pwm.max_counts
-    if pwm.even_counts_only:
-        n = 2.0 * np.floor(0.5 * mag)
-    else:
-        n = np.floor(mag)
-    fire = (n >= pwm.min_counts) & (n > 0) & ~cut
-    width = np.where(cut, float(pwm.max_counts), np.where(fire, n, 0.0))
+    n = 2.0 * np.floor(0.5 * mag) if pwm.even_counts_only else np.floor(mag)
+    fire = (n >= max(pwm.min_counts, 1)) & ~cut
+    width = np.where(cut, float(pwm.max_counts), n * fire)
     if pwm.carry_rounding:
-        rem = np.where(positive, mag - n, n - mag)
+        kept = (mag - n) * np.sign(w)  # signed remainder of rule 1 (and of the fraction)
     else:
-        rem = np.zeros_like(w)
-    new_res = np.where(cut, 0.0, np.where(fire, rem, w))
+        kept = np.zeros_like(w)
+    new_res = np.where(fire, kept, np.where(cut, 0.0, w))
     iw = width.astype(np.int64)
-    counts = np.zeros(w.shape[:-1] + (N_THRUSTERS,), dtype=np.int64)
-    counts[..., 0::2] = np.where(positive, iw, 0)
-    counts[..., 1::2] = np.where(positive, 0, iw)
+    counts = np.empty(w.shape[:-1] + (N_THRUSTERS,), dtype=np.int64)
+    counts[..., 0::2] = iw * positive
+    counts[..., 1::2] = iw * ~positive
     if fired_total is None:
         total = counts.copy()
     else:
         total = np.asarray(fired_total, dtype=np.int64) + counts
-    return PwmResult(counts=counts, residue=new_res + 0.0, fired_total=total, cut=cut)
+    return PwmResult(counts=counts, residue=new_res, fired_total=total, cut=cut)
 
 
 def thruster_segments(counts: ArrayLike, pwm: PwmParams) -> ThrusterSegments:
@@ -561,13 +560,13 @@ def thruster_segments(counts: ArrayLike, pwm: PwmParams) -> ThrusterSegments:
         ``pwm.count_s`` for seconds.
     """
     c = np.asarray(counts, dtype=np.int64)
-    if np.any(c < 0) or np.any(c > pwm.cycle_counts):
+    if c.size and (int(c.min()) < 0 or int(c.max()) > pwm.cycle_counts):
         raise ParameterError("pwm.counts", c.tolist(), f"must be in [0, {pwm.cycle_counts}]",
                              show_value=False)
-    lead = c.shape[:-1]
-    bounds = np.concatenate(
-        [np.zeros(lead + (1,), np.int64), np.sort(c, axis=-1),
-         np.full(lead + (1,), pwm.cycle_counts, np.int64)], axis=-1)
+    bounds = np.empty(c.shape[:-1] + (N_THRUSTERS + 2,), dtype=np.int64)
+    bounds[..., 0] = 0
+    bounds[..., 1:-1] = np.sort(c, axis=-1)
+    bounds[..., -1] = pwm.cycle_counts
     on = c[..., None, :] > bounds[..., :-1, None]
     return ThrusterSegments(bounds=bounds, on=on)
 

@@ -54,8 +54,10 @@ so the counted pulses plus the phase always sum to the total angle. ``w^p = puls
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -225,15 +227,20 @@ class WheelParams:
         kwargs.update(overrides)
         return cls(**kwargs)
 
-    @property
+    @cached_property
     def pinv(self) -> NDArray[np.float64]:
-        """``H^+``, shape (4, 3)."""
-        return pseudo_inverse(self.distribution)
+        """``H^+``, shape (4, 3) (computed once)."""
+        return _frozen(pseudo_inverse(self.distribution))
 
-    @property
+    @cached_property
     def max_speed(self) -> float:
         """Speed limit [rad/s]."""
         return self.max_speed_rpm * _RPM
+
+    @cached_property
+    def hold_friction(self) -> float:
+        """Largest motor torque a wheel at rest cannot overcome: ``max(static, sliding)`` [N m]."""
+        return max(self.static_friction, self.sliding_friction)
 
     @property
     def rad_per_pulse(self) -> float:
@@ -345,19 +352,18 @@ def wheel_control_step(
     tc = np.asarray(torque_cmd, dtype=float)
     wp = np.asarray(measured_speed, dtype=float)
     for name, arr in (("momentum_cmd", hc), ("torque_cmd", tc), ("measured_speed", wp)):
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"wheels.{name}", arr[~np.isfinite(arr)][0], "must be finite")
-    th = -distribute(tc, params)
+        _check_finite(f"wheels.{name}", arr)
+    th = -(tc @ params.pinv.T)
     h_new = hc + th * params.control_period_s
     tw = params.speed_loop_gain * (h_new - params.inertia * wp)
     raw = np.rint(params.quantizer_counts_per_nm * tw)
-    lim = params.counts_limit
-    counts = np.clip(raw, -lim, lim).astype(np.int64)
+    lim = float(params.counts_limit)
+    clipped = np.clip(raw, -lim, lim)
     return WheelControlResult(
         momentum_cmd=h_new,
         loop_torque=tw,
-        counts=counts,
-        motor_torque=counts.astype(float) * params.torque_per_count,
+        counts=clipped.astype(np.int64),
+        motor_torque=clipped * params.torque_per_count,
         saturated=np.abs(raw) >= lim,
     )
 
@@ -365,29 +371,40 @@ def wheel_control_step(
 def _phase(
     w: NDArray[np.float64], tm: NDArray[np.float64], params: WheelParams
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Acceleration, effective motor torque, time to the next event and the speed there."""
-    j = params.inertia
+    """Acceleration, effective motor torque, time to the next event and the speed there.
+
+    Written with as few NumPy calls as possible: it runs every control cycle.
+    """
     ts = params.sliding_friction
     wmax = params.max_speed
-    hold = max(params.static_friction, ts)
-    sgn_w = np.sign(w)
-    moving = w != 0.0
-    breakaway = ~moving & (np.abs(tm) > hold)
-    direction = np.where(moving, sgn_w, np.where(breakaway, np.sign(tm), 0.0))
-    accel = np.where(direction != 0.0, (tm - ts * direction) / j, 0.0)
-    # held at the speed limit while pushing outward
-    held = moving & (np.abs(w) >= wmax) & (accel * sgn_w > 0.0)
-    accel = np.where(held, 0.0, accel)
-    motor = np.where(held, ts * sgn_w, tm)
-    inf = np.full_like(w, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        to_zero = moving & (accel * sgn_w < 0.0)
-        to_limit = (direction != 0.0) & (accel * direction > 0.0) & ~held
-        t_zero = np.where(to_zero, -w / np.where(to_zero, accel, 1.0), inf)
-        t_lim = np.where(to_limit, (wmax * direction - w) / np.where(to_limit, accel, 1.0), inf)
-    t_ev = np.minimum(t_zero, t_lim)
-    w_ev = np.where(to_zero, 0.0, wmax * direction)
-    return accel, motor, t_ev, w_ev
+    d = np.sign(w)
+    rest = d == 0.0
+    any_rest = bool(rest.any())
+    if any_rest:  # breakaway where the motor overcomes the hold torque; stuck otherwise
+        d = np.where(rest & (np.abs(tm) > params.hold_friction), np.sign(tm), d)
+    a = (tm - ts * d) / params.inertia
+    if any_rest:
+        a = np.where(d == 0.0, 0.0, a)
+    ad = a * d
+    motor = tm
+    if w.size and float(np.max(np.abs(w))) >= wmax:  # held at the limit while pushing outward
+        held = (ad > 0.0) & (np.abs(w) >= wmax)
+        a = np.where(held, 0.0, a)
+        ad = np.where(held, 0.0, ad)
+        motor = np.where(held, ts * d, tm)
+    to_zero = ad < 0.0
+    outward = ad > 0.0
+    target = wmax * d
+    t_ev = np.full(w.shape, np.inf)
+    np.divide(-w, a, out=t_ev, where=to_zero)
+    np.divide(target - w, a, out=t_ev, where=outward)
+    w_ev = np.where(to_zero, 0.0, target)
+    return a, motor, t_ev, w_ev
+
+
+def _check_finite(field: str, arr: NDArray[np.float64]) -> None:
+    if not math.isfinite(float(np.sum(arr))) and not np.all(np.isfinite(arr)):
+        raise ParameterError(field, arr[~np.isfinite(arr)].flat[0], "must be finite")
 
 
 def wheel_segment(
@@ -398,7 +415,8 @@ def wheel_segment(
     Between events ``J w' = T^m - T_s sign(w)`` is constant, so the speed is piecewise linear.
     Events: zero crossing (friction switches sign or the wheel sticks), breakaway from rest, and
     reaching the speed limit (then held, see the module docstring). At most ``N_PHASES`` = 3
-    phases per segment.
+    phases per segment; phases after the last event have zero length at ``duration`` and repeat
+    the last phase's acceleration and torques.
 
     Parameters
     ----------
@@ -421,39 +439,46 @@ def wheel_segment(
     ParameterError
         For non-finite inputs or a speed beyond the limit.
     """
-    w = np.array(speed0, dtype=float)
-    tm = np.broadcast_to(np.asarray(motor_torque, dtype=float), w.shape)
-    h = v.nonnegative("wheels.segment_duration", duration)
-    if not np.all(np.isfinite(w)):
-        raise ParameterError("wheels.speed", w[~np.isfinite(w)][0], "must be finite")
-    if not np.all(np.isfinite(tm)):
-        raise ParameterError("wheels.motor_torque", tm[~np.isfinite(tm)][0], "must be finite")
+    w = np.asarray(speed0, dtype=float)
+    tm = np.asarray(motor_torque, dtype=float)
+    if tm.shape != w.shape:
+        tm = np.broadcast_to(tm, w.shape)
+    h = float(duration)
+    if not (math.isfinite(h) and h >= 0.0):
+        raise ParameterError("wheels.segment_duration", duration, "must be finite and >= 0")
+    _check_finite("wheels.speed", w)
+    _check_finite("wheels.motor_torque", tm)
     wmax = params.max_speed
-    over = np.abs(w) > wmax * (1.0 + 1e-12)
-    if np.any(over):
-        raise ParameterError("wheels.speed", float(w[over][0]),
-                             f"must be within the speed limit +-{wmax:.6g} rad/s")
-    w = np.clip(w, -wmax, wmax)  # only removes rounding beyond the 1e-12 tolerance checked above
+    if w.size and float(np.max(np.abs(w))) > wmax:
+        over = np.abs(w) > wmax * (1.0 + 1e-12)
+        if np.any(over):
+            raise ParameterError("wheels.speed", float(w[over][0]),
+                                 f"must be within the speed limit +-{wmax:.6g} rad/s")
+        w = np.clip(w, -wmax, wmax)  # removes only rounding within the 1e-12 tolerance
     shape = w.shape
-    bounds = np.zeros(shape + (N_PHASES + 1,))
-    speed = np.zeros(shape + (N_PHASES + 1,))
-    accel = np.zeros(shape + (N_PHASES,))
-    motor = np.zeros(shape + (N_PHASES,))
-    t = np.zeros(shape)
+    bounds = np.empty(shape + (N_PHASES + 1,))
+    speed = np.empty(shape + (N_PHASES + 1,))
+    accel = np.empty(shape + (N_PHASES,))
+    motor = np.empty(shape + (N_PHASES,))
+    bounds[..., 0] = 0.0
     speed[..., 0] = w
+    t: Any = 0.0
     for k in range(N_PHASES):
         a, m, t_ev, w_ev = _phase(w, tm, params)
-        remaining = h - t
-        reached = t_ev <= remaining
-        step = np.where(reached, t_ev, remaining)
-        t = np.where(reached, t + t_ev, h)
-        w = np.where(reached, w_ev, w + a * step)
-        if k == N_PHASES - 1:
-            t = np.full(shape, h)
-        bounds[..., k + 1] = t
-        speed[..., k + 1] = w
         accel[..., k] = a
         motor[..., k] = m
+        end = t + t_ev
+        reached = end <= h
+        if k == N_PHASES - 1 or not reached.any():
+            bounds[..., k + 1:] = h
+            speed[..., k + 1:] = (w + a * (h - t))[..., None]
+            accel[..., k + 1:] = a[..., None]
+            motor[..., k + 1:] = m[..., None]
+            break
+        w = np.where(reached, w_ev, w + a * (h - t))
+        t = np.where(reached, end, h)
+        bounds[..., k + 1] = t
+        speed[..., k + 1] = w
     friction = motor - params.inertia * accel
     return WheelSegment(bounds=bounds, speed=speed, accel=accel, motor_torque=motor,
                         friction_torque=friction)
@@ -516,6 +541,15 @@ def body_torque_segments(
     """
     b = segment.bounds
     lead = b.shape[:-2]
+    n_sub = b.shape[-2] * (N_PHASES - 1) + 1
+    h = b[..., 0, -1]  # (N,) segment durations
+    if b.size and bool(np.all(b[..., 1] >= h[..., None])):
+        # no event in any wheel (the common case): one constant torque, then zero-length pieces
+        merged = np.empty(lead + (n_sub + 1,))
+        merged[..., 0] = 0.0
+        merged[..., 1:] = h[..., None]
+        t0 = (-params.inertia * segment.accel[..., 0]) @ params.distribution.T
+        return merged, np.repeat(t0[..., None, :], n_sub, axis=-2)
     interior = b[..., 1:-1].reshape(lead + (-1,))
     merged = np.concatenate([b[..., 0, :1], np.sort(interior, axis=-1), b[..., 0, -1:]], axis=-1)
     mid = 0.5 * (merged[..., :-1] + merged[..., 1:])  # (N, S)
@@ -546,8 +580,7 @@ def tacho_step(phase: ArrayLike, angle: ArrayLike, params: WheelParams) -> Tacho
         Signed pulses, carried phase, measured speed ``pulses * K^p / control_period_s``.
     """
     p = np.asarray(phase, dtype=float) + np.asarray(angle, dtype=float) / params.rad_per_pulse
-    if not np.all(np.isfinite(p)):
-        raise ParameterError("wheels.tacho_angle", p[~np.isfinite(p)][0], "must be finite")
+    _check_finite("wheels.tacho_angle", p)
     pulses = np.floor(p)
     frac = p - pulses
     return TachoResult(
