@@ -70,11 +70,14 @@ class SisoSystem:
     def evaluate(self, s: Any) -> NDArray[np.complex128]:
         """Return ``L(s)`` at complex frequencies ``s`` (rad/s)."""
         s = np.asarray(s, dtype=complex)
-        if self.source == "tf":
-            return np.asarray(np.polyval(self.num, s) / np.polyval(self.den, s), complex)
-        nz = np.prod(s[..., None] - self.zeros, axis=-1) if self.zeros.size else np.ones_like(s)
-        dp = np.prod(s[..., None] - self.poles, axis=-1) if self.poles.size else np.ones_like(s)
-        return np.asarray(self.gain * nz / dp)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if self.source == "tf":
+                return np.asarray(np.polyval(self.num, s) / np.polyval(self.den, s), complex)
+            nz = np.prod(s[..., None] - self.zeros, axis=-1) if self.zeros.size else (
+                np.ones_like(s)
+            )
+            dp = np.prod(s[..., None] - self.poles, axis=-1)
+            return np.asarray(self.gain * nz / dp)
 
     def negated(self) -> SisoSystem:
         """Return the system ``-L(s)`` (used for the complementary, negative-gain locus)."""

@@ -19,9 +19,11 @@ from flexctl.rlocus.data import (
     SpecialPoint,
 )
 from flexctl.rlocus.engine import root_locus_map
+from flexctl.rlocus.parameter import parameter_locus
 
 __all__ = [
     "root_locus_map",
+    "parameter_locus",
     "RootLocusData",
     "ParameterLocusData",
     "Asymptotes",

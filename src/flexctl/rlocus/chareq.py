@@ -22,8 +22,12 @@ Relative residual of a root ``r`` at gain ``K`` (the accuracy measure of the eng
 
 * coefficient form: ``|D(r) + K N(r)| / (sum |d_i| |r|^i + |K| sum |n_i| |r|^i)``, the
   componentwise backward error in the coefficients;
-* factored form: ``|D(r) + K N(r)| / (|D(r)| + |K| |N(r)|)`` with D and N evaluated as products,
-  i.e. the relative error of the loop equation ``K L(r) = -1``.
+* factored form (``D = prod(s - p_i)``, ``N = k prod(s - z_j)``, evaluated as products):
+  ``|D(r) + K N(r)| / (|D(r)| + sum_i |p_i| prod_{j != i} |r - p_j| + |K| (|N(r)| +
+  |k| sum_j |z_j| prod_{l != j} |r - z_l|))``, the componentwise backward error with respect to
+  relative perturbations of the poles, the zeros and the gains (first order). It is the analogue
+  of the coefficient measure and stays meaningful when a root is within rounding of a pole (small
+  K), where ``|D| + |K N|`` alone would be of the order of the root's own rounding error.
 """
 
 from __future__ import annotations
@@ -62,6 +66,10 @@ class CharEquation(Protocol):
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         """``h = N'/N - D'/D`` (zero at breakaway points) and ``h'``."""
+        ...
+
+    def snap(self, r: CArr, gains: FArr) -> CArr:
+        """Set the structural (gain-independent, exact) roots exactly."""
         ...
 
 
@@ -129,6 +137,20 @@ class CoefficientEquation:
         scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
         return np.asarray(np.abs(f) / np.where(scale > 0, scale, 1.0))
 
+    def snap(self, r: CArr, gains: FArr) -> CArr:
+        """Set structural roots exactly: ``s = 0`` with the multiplicity of the trailing zero
+        coefficients of ``D + K N`` (a nonzero estimate of such a root has residual ~1)."""
+        c = self.den[None, :] + np.asarray(gains, float)[:, None] * self.num_pad[None, :]
+        nz = c[:, ::-1] != 0
+        count = np.where(np.any(nz, axis=1), np.argmax(nz, axis=1), 0)
+        if not np.any(count):
+            return r
+        r = r.copy()
+        order = np.argsort(np.abs(r), axis=1)
+        for i in np.flatnonzero(count):
+            r[i, order[i, : count[i]]] = 0.0
+        return r
+
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         d, dd, ddd, n, dn, ddn = self.derivs(s)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -152,6 +174,20 @@ def _prod_derivs(s: CArr, roots: CArr) -> tuple[CArr, CArr, CArr]:
         dp = dp * x + p
         p = p * x
     return p, dp, ddp
+
+
+def _prod_and_sensitivity(r: CArr, roots: CArr) -> tuple[CArr, FArr]:
+    """``P = prod(r - a_i)`` and ``sum_i |a_i| prod_{j != i} |r - a_j|`` (no divisions)."""
+    if roots.size == 0:
+        return np.ones_like(r), np.zeros(r.shape)
+    diff = r[..., None] - roots
+    p = np.prod(diff, axis=-1)
+    a = np.abs(diff)
+    ones = np.ones(a.shape[:-1] + (1,))
+    pre = np.concatenate([ones, np.cumprod(a, axis=-1)[..., :-1]], axis=-1)
+    suf = np.concatenate([np.cumprod(a[..., ::-1], axis=-1)[..., :-1][..., ::-1], ones], axis=-1)
+    sens = np.sum(np.abs(roots) * pre * suf, axis=-1)
+    return p, np.asarray(sens)
 
 
 class FactoredEquation:
@@ -186,12 +222,31 @@ class FactoredEquation:
 
     def residual(self, r: CArr, gains: FArr) -> FArr:
         k = np.asarray(gains, float)[:, None]
-        d = np.prod(r[..., None] - self.poles, axis=-1)
-        n = self.k * np.prod(r[..., None] - self.zeros, axis=-1) if self.zeros.size else (
-            self.k * np.ones_like(r)
-        )
-        scale = np.abs(d) + np.abs(k * n)
+        d, sd = _prod_and_sensitivity(r, self.poles)
+        n, sn = _prod_and_sensitivity(r, self.zeros)
+        n = self.k * n
+        sn = abs(self.k) * sn
+        scale = np.abs(d) + sd + np.abs(k) * (np.abs(n) + sn)
         return np.asarray(np.abs(d + k * n) / np.where(scale > 0, scale, 1.0))
+
+    def snap(self, r: CArr, gains: FArr) -> CArr:
+        """Set structural roots exactly: a pole equal to a zero is a root at every gain."""
+        common: list[complex] = []
+        zs = list(self.zeros)
+        for p in self.poles:
+            if p in zs:
+                zs.remove(p)
+                common.append(complex(p))
+        if not common:
+            return r
+        r = r.copy()
+        tol = 1e-6 * max(1.0, float(np.max(np.abs(self.poles))))
+        for v in common:
+            dist = np.abs(r - v)
+            j = np.argmin(dist, axis=1)
+            rows = np.flatnonzero(dist[np.arange(r.shape[0]), j] <= tol)
+            r[rows, j[rows]] = v
+        return r
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         s = np.asarray(s, complex)

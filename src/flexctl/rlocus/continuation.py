@@ -106,8 +106,9 @@ def _predict(
 ) -> CArr:
     if vel is None:
         return r
-    step = vel * (p1 - p0)[:, None]
-    ok = np.isfinite(step) & (np.abs(step) <= 0.5 * sc)
+    with np.errstate(invalid="ignore", over="ignore"):
+        step = vel * (p1 - p0)[:, None]
+        ok = np.isfinite(step) & (np.abs(step) <= 0.5 * sc)
     return np.where(ok, r + np.where(ok, step, 0), r)
 
 

@@ -72,7 +72,9 @@ def polish_roots(eq: Eq, r: CArr, gains: FArr, iters: int = 6) -> tuple[CArr, FA
             step = f / df
         step = np.where(np.isfinite(step), step, 0.0)
         big = np.abs(step) > lim
-        step = np.where(big, step * (lim / np.where(big, np.abs(step), 1.0)), step)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fac = np.where(big, lim / np.where(big, np.abs(step), 1.0), 1.0)
+        step = step * fac
         cand = r - step
         res_c = eq.residual(cand, k[:, 0])
         better = (res_c < res) & todo
@@ -80,7 +82,8 @@ def polish_roots(eq: Eq, r: CArr, gains: FArr, iters: int = 6) -> tuple[CArr, FA
             break
         r = np.where(better, cand, r)
         res = np.where(better, res_c, res)
-    return r, res
+    r = eq.snap(r, k[:, 0])
+    return r, eq.residual(r, k[:, 0])
 
 
 def _velocity(eq: Eq, r: CArr, gains: FArr) -> CArr:
@@ -126,6 +129,42 @@ def _refine(eq: Eq) -> Any:
         return r, ok
 
     return refine
+
+
+def _snap_special(
+    brk: tuple[SpecialPoint, ...], crs: tuple[Crossing, ...], features: CArr
+) -> Any:
+    """At a breakaway gain, put the roots that meet there exactly on the (exact) breakaway point;
+    at a crossing gain, put the crossing roots exactly on the imaginary axis.
+
+    A multiple root is ill-conditioned: floating-point roots of ``D + K_b N`` scatter around it by
+    about ``sqrt(eps)`` of the scale, which is the noise floor of the continuity criterion there.
+    The exact special points remove that noise from the samples at the special gains.
+    """
+    items: list[tuple[float, complex, float]] = []
+    for b in brk:
+        others = features[np.abs(features - b.s) > 1e-9 * max(1.0, abs(b.s))]
+        ell = float(np.min(np.abs(others - b.s))) if others.size else max(1.0, abs(b.s))
+        items.append((b.gain, b.s, 1e-3 * ell))
+
+    def snap(r: CArr, g: FArr) -> CArr:
+        if not items and not crs:
+            return r
+        r = r.copy()
+        for gain, s0, tol in items:
+            for i in np.flatnonzero(g == gain):
+                near = np.abs(r[i] - s0) <= tol
+                if np.count_nonzero(near) >= 2:
+                    r[i, near] = s0
+        for c in crs:
+            for i in np.flatnonzero(g == c.gain):
+                for w in (c.omega, -c.omega):
+                    j = int(np.argmin(np.abs(r[i] - 1j * w)))
+                    if abs(r[i, j] - 1j * w) <= 1e-9 * max(1.0, abs(w)):
+                        r[i, j] = complex(0.0, w)
+        return r
+
+    return snap
 
 
 def gain_scale(sys: SisoSystem) -> float:
@@ -281,9 +320,19 @@ def root_locus_map(
         [work.poles, work.zeros, np.array([p.s for p in brk], dtype=complex)]
     )
     scale = float(np.max(np.abs(features))) if features.size else 1.0
+    snap = _snap_special(brk, crs, features)
+    refine_fn = _refine(eq)
+
+    def seeds_snapped(g: FArr) -> CArr:
+        return snap(seeds_fn(g), g)
+
+    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_]]:
+        r, ok = refine_fn(guess, g)
+        return snap(r, g), ok
+
     prov = RootProvider(
-        seeds=seeds_fn,
-        refine=_refine(eq),
+        seeds=seeds_snapped,
+        refine=refine_snapped,
         residual=eq.residual,
         velocity=lambda r, g: _velocity(eq, r, g),
         features=features,
