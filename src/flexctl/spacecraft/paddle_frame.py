@@ -266,17 +266,29 @@ class ReducedModel:
 
 
 def reduced_model(desc: SpacecraftDescription, gamma_rad: float) -> ReducedModel:
-    """The reduced attitude model (85)-(89) at paddle angle gamma [rad] (idealised split)."""
+    """The reduced attitude model (85)-(89) at paddle angle gamma [rad] (idealised split).
+
+    Built directly as ``M-hat = [[I-bar, sqrt2 delta-hat], [sqrt2 delta-hat^T, U]]`` with
+    ``delta-hat`` = the idealised delta-bar^1: for a transverse mode the coupling of
+    ``(eta1 - eta2)/sqrt2`` is ``(delta-bar^1 - delta-bar^2)/sqrt2``
+    ``= sqrt2 diag(1,1,0) delta-bar^1``,
+    for an axial one that of ``(eta1 + eta2)/sqrt2`` is ``sqrt2 diag(0,0,1) delta-bar^1``; both are
+    ``sqrt2`` times the idealised column. (Equal to the antisymmetric block of
+    :meth:`PaddleFrameModel.symmetric_form`, checked in the tests.)
+    """
     pf = paddle_frame_model(desc, idealised=True)
-    mh, dh, kh = pf.symmetric_form()
     n = pf.n_modes
-    keep = np.r_[0:3, 3 + n : 3 + 2 * n]
-    m = mh[np.ix_(keep, keep)]
+    dh = pf.coupling_south
+    m = np.zeros((3 + n, 3 + n))
+    m[:3, :3] = np.diag(pf.inertia)
+    m[:3, 3:] = math.sqrt(2.0) * dh
+    m[3:, :3] = m[:3, 3:].T
+    m[3:, 3:] = np.eye(n)
+    d = np.diag(np.concatenate([np.zeros(3), 2.0 * pf.zeta * pf.omega]))
+    k = np.diag(np.concatenate([np.zeros(3), pf.omega**2]))
     c1 = reference_dcm(desc, gamma_rad)
     b = np.zeros((3 + n, 3))
     b[:3] = c1
     names = ("thetabar_1", "thetabar_2", "thetabar_3", *(f"psi_anti_{j + 1}" for j in range(n)))
-    return ReducedModel(
-        desc, float(gamma_rad), c1, pf.inertia, m[:3, 3:] / math.sqrt(2.0), m,
-        dh[np.ix_(keep, keep)], kh[np.ix_(keep, keep)], b, pf.mode_names, names,
-    )
+    return ReducedModel(desc, float(gamma_rad), c1, pf.inertia, dh, m, d, k, b, pf.mode_names,
+                        names)
