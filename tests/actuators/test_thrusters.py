@@ -304,3 +304,18 @@ def test_no_lag_is_ideal_edge(params, rng):
     np.testing.assert_allclose(imp, np.where(on, f, 0.0) * 0.01, rtol=1e-15)
     with pytest.raises(ParameterError, match="rise_time_s"):
         th.thrust_lag_rates(params, f, on)
+
+
+def test_from_description_equals_from_constants(constants):
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    pairs = [
+        (th.ThrusterParams.from_description(desc.thrusters),
+         th.ThrusterParams.from_constants(constants)),
+        (th.PwmParams.from_description(desc.thrusters.pwm, desc.simulation.control_period_s),
+         th.PwmParams.from_constants(constants)),
+    ]
+    for a, b in pairs:
+        for name in a.__dataclass_fields__:
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name

@@ -261,3 +261,26 @@ def test_tacho_fractional_pulses(params):
         phase = r.phase
         pulses.append(int(r.pulses[0, 0]))
     assert sum(pulses) == 3 and set(pulses) == {0, 1}
+
+
+def test_body_torque_without_events(params, rng):
+    # spinning wheels far from zero and from the limit: a single phase, constant reaction torque
+    w0 = rng.uniform(50, 100, (5, 4)) * rng.choice([-1, 1], (5, 4))
+    tm = rng.uniform(-0.05, 0.05, (5, 4))
+    seg = wh.wheel_segment(w0, tm, 0.25, params)
+    bounds, torque = wh.body_torque_segments(seg, params)
+    assert bounds.shape == (5, 10) and torque.shape == (5, 9, 3)
+    assert np.all(bounds[:, 0] == 0) and np.all(bounds[:, 1:] == 0.25)
+    accel = (tm - params.sliding_friction * np.sign(w0)) / params.inertia
+    np.testing.assert_allclose(torque[:, 0], -params.inertia * accel @ params.distribution.T,
+                               rtol=1e-12, atol=1e-15)
+
+
+def test_from_description_equals_from_constants(constants):
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    a = wh.WheelParams.from_description(desc.wheels, desc.simulation.control_period_s)
+    b = wh.WheelParams.from_constants(constants)
+    for name in a.__dataclass_fields__:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name

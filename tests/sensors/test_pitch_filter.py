@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 import pytest
 
+import control
 from flexctl.errors import ParameterError
 from flexctl.sensors import pitch as ps
 from flexctl.sensors import pitch_filter as pf
@@ -143,3 +143,13 @@ def test_batch_and_validation(params, rng):
         pf.PitchFilterParams(K1=-1.0)
     with pytest.raises(ParameterError, match="pitch_filter.K3"):
         pf.PitchFilterParams.from_constants({"pitch_filter": {"K3": 1.0}})
+
+
+def test_from_description_equals_from_constants(constants):
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    assert pf.PitchFilterParams.from_description(desc.pitch_filter) == \
+        pf.PitchFilterParams.from_constants(constants)
+    assert ps.PitchSensorParams.from_description(desc.sensors) == \
+        ps.PitchSensorParams.from_constants(constants)
