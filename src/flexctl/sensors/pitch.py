@@ -21,6 +21,7 @@ Measurement models (SI inside: rad, rad/s; the LSBs and 3-sigma values are given
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -196,10 +197,11 @@ def measure_pitch(
     if g.shape[-1] != 2:
         raise ParameterError("sensors.noise", g.shape, "last axis must have 2 samples",
                              show_value=True)
-    for name, arr in (("pitch", th), ("pitch_rate", rt), ("noise", g)):
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"sensors.{name}", arr[~np.isfinite(arr)].flat[0],
-                                 "must be finite")
+    if not math.isfinite(float(np.sum(th) + np.sum(rt) + np.sum(g))):
+        for name, arr in (("pitch", th), ("pitch_rate", rt), ("noise", g)):
+            if not np.all(np.isfinite(arr)):
+                raise ParameterError(f"sensors.{name}", arr[~np.isfinite(arr)].flat[0],
+                                     "must be finite")
     angle = quantize(th + params.earth_sensor_sigma * g[..., 0], params.earth_sensor_lsb)
     rate = quantize(rt + params.orbit_rate_rad_s + params.riga_sigma * g[..., 1],
                     params.riga_lsb)
