@@ -334,6 +334,8 @@ class _Loop:
         if apply:
             self.pending_seg = seg
             self.u_end = prof.value_at(L - 1e-3)
+            if self.tel.inputs is not None:
+                self.tel.inputs.append(prof)
         return prof
 
 
@@ -344,6 +346,7 @@ def run_closed_loop(
     seeds: Sequence[int] | None = None,
     *,
     progress: Callable[[int, int], None] | None = None,
+    capture_inputs: bool = False,
 ) -> Telemetry:
     """Run the scenario in closed loop and return its telemetry.
 
@@ -357,6 +360,9 @@ def run_closed_loop(
         One seed per run of the batch (default: the scenario's seed, one run).
     progress : callable, optional
         ``progress(cycles_done, cycles_total)``.
+    capture_inputs : bool
+        Keep every cycle's plant input (:class:`InputProfile`) in ``Telemetry.inputs``, to
+        replay the same actuator sequence open loop (e.g. with another integrator).
     """
     sc = setup.scenario
     seeds = [sc.seed] if seeds is None else [int(s) for s in seeds]
@@ -364,6 +370,8 @@ def run_closed_loop(
         raise ParameterError("seeds", seeds, "must not be empty")
     tel = Telemetry.allocate(sc.n_cycles + 1, len(seeds), setup.plant0.n_dof,
                              sc.control_period_s, list(setup.plant0.model.dof_names))
+    if capture_inputs:
+        tel.inputs = []
     loop = _Loop(setup, controller, seeds, tel)
     nd = setup.plant0.n_dof
     x0 = np.zeros((len(seeds), 2 * nd))

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from flexctl._validate import one_of
 from flexctl.errors import ParameterError
+from flexctl.sim.profile import InputProfile
 
 __all__ = ["Telemetry", "summary"]
 
@@ -58,10 +59,13 @@ class Telemetry:
     ----------
     data : ndarray, shape (rows, runs, columns)
     columns : list of str
+    inputs : list of InputProfile or None
+        The plant input of every cycle (when the run was asked to capture them), for replay.
     """
 
     data: NDArray[np.float64]
     columns: list[str]
+    inputs: list[InputProfile] | None = None
 
     @classmethod
     def allocate(cls, rows: int, runs: int, n_dof: int, dt: float,

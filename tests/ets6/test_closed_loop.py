@@ -1,0 +1,231 @@
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flexctl.errors import ParameterError
+from flexctl.ets6 import (
+    Disturbance,
+    PDController,
+    Scenario,
+    build_plant,
+    make_controller,
+    make_integrator,
+    make_setup,
+    run_closed_loop,
+    summary,
+)
+from flexctl.ets6.controller import Commands
+from flexctl.sim import Exact, RKGill, simulate
+
+H_COLS = ["h_total_roll_nms", "h_total_pitch_nms", "h_total_yaw_nms"]
+
+
+class _Idle:
+    """A controller that commands nothing (no actuator acts)."""
+
+    def initial_state(self, n_runs: int) -> None:
+        return None
+
+    def step(self, state: None, meas) -> tuple[Commands, None]:
+        return Commands(), None
+
+
+def _undamped(setup):
+    model = dataclasses.replace(setup.plant0.model, D=np.zeros_like(setup.plant0.model.D))
+    return dataclasses.replace(setup, plant0=build_plant(model, setup.thrusters))
+
+
+@pytest.mark.slow
+def test_free_undamped_system_conserves_total_momentum_over_2500s() -> None:
+    sc = Scenario(initial_rate_deg_s=(0.01, -0.02, 0.015), sensor_noise=False,
+                  initial_wheel_speed_rpm=(300.0, -200.0, 100.0, 0.0))
+    setup = _undamped(make_setup(sc))
+    tel = run_closed_loop(setup, _Idle(), Exact())
+    h = tel.frame()[H_COLS].to_numpy()
+    rel = np.max(np.abs(h - h[0])) / np.linalg.norm(h[0])
+    assert rel < 1e-12, rel
+
+
+def test_wheels_exchange_momentum_with_the_body_exactly() -> None:
+    # wheel mode: internal torques only, with friction, zero crossings and stiction events
+    sc = Scenario(duration_s=200.0, initial_rate_deg_s=(0.002, -0.003, 0.001),
+                  sensor_noise=False)
+    setup = _undamped(make_setup(sc))
+    ctl = make_controller("pd-wheel", setup)
+    tel = run_closed_loop(setup, ctl, Exact())
+    df = tel.frame()
+    speeds = df[[f"wheel_speed_rpm_{i}" for i in range(1, 5)]].to_numpy()
+    assert np.any(np.diff(np.sign(speeds), axis=0) != 0)  # wheels did cross zero
+    assert np.abs(speeds).max() > 10.0
+    h = df[H_COLS].to_numpy()
+    rel = np.max(np.abs(h - h[0])) / np.linalg.norm(h[0])
+    assert rel < 1e-12, rel
+
+
+def test_impulse_disturbance_changes_momentum_by_the_impulse() -> None:
+    imp = (0.3, -0.2, 0.1)
+    sc = Scenario(duration_s=10.0, sensor_noise=False,
+                  disturbances=(Disturbance("impulse", 2.1, impulse_nms=imp, duration_s=0.0123),))
+    tel = run_closed_loop(make_setup(sc), _Idle(), Exact())
+    h = tel.frame()[H_COLS].to_numpy()
+    np.testing.assert_allclose(h[-1] - h[0], imp, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(h[8], 0.0, atol=1e-15)  # before 2.1 s nothing happened
+
+
+def _replay_bound(plant, profiles_2ms, xs, h):
+    """Derived bound on |RK-Gill - exact| in attitude (see the test's docstring)."""
+    A, B = plant.A, plant.B
+    nd = A.shape[0] // 2
+    # elastic subspace: mass-normalised modes of (K, M); rigid modes are integrated exactly
+    M_inv_K = -A[nd:, :nd]
+    lam_all, V = sla.eig(M_inv_K)
+    order = np.argsort(np.abs(lam_all))
+    Vr = np.real(V[:, order[6:]])  # elastic mode shapes (z coordinates)
+    # first-order elastic block in (q, q') with z = Vr q
+    W = np.linalg.pinv(Vr)
+    T = np.block([[W, np.zeros_like(W)], [np.zeros_like(W), W]])  # x -> (q, q')
+    Tinv = np.block([[Vr, np.zeros_like(Vr)], [np.zeros_like(Vr), Vr]])
+    Ae = T @ A @ Tinv
+    Be = T @ B
+    lam, Y = np.linalg.eig(Ae)
+    Yinv = np.linalg.inv(Y)
+    z = np.abs(lam) * h
+    local = 1.1 * z**5 / 120.0  # |R(z) - e^z| <= |z|^5/120 e^|z| for RK4, |z| <= 0.1
+    assert z.max() < 0.1
+    y = xs @ (Yinv @ T).T  # (steps+1, 28) modal coordinates at every step start
+    c = Be.T @ Yinv.T  # (m, 28)
+    err = np.zeros(len(lam))
+    for k, prof in enumerate(profiles_2ms):
+        u = prof.value_at(0.0)[0]
+        dev = np.abs(y[k] + (u @ c) / lam)  # distance from the forced equilibrium
+        err += local * dev
+    P = (Tinv @ Y)[3:6]  # attitude rows
+    return np.abs(P) @ err
+
+
+def test_exact_and_rkgill_agree_on_a_replayed_command_sequence() -> None:
+    """Replay a PD run's actuator sequence (thrusters, 30 s) with both integrators.
+
+    Bound: RK-Gill integrates the rigid-body modes of a piecewise-constant input exactly (their
+    solution is a quadratic in t); on each elastic eigenmode lambda_j the one-step error of any
+    4th-order 4-stage RK method is ``(R(z) - e^z) (y_j + c_j u / lambda_j)`` with
+    ``|R(z) - e^z| <= 1.1 |z|^5 / 120`` for ``|z| = |lambda_j h| <= 0.1``, and the modes are
+    stable (``|e^z| <= 1``), so the error in mode j is at most the sum over steps of that local
+    error; the attitude error is at most ``sum_j |P_j| err_j``.
+    """
+    sc = Scenario(duration_s=30.0, sensor_noise=False)
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    tel = run_closed_loop(setup, ctl, Exact(), capture_inputs=True)
+    assert tel.inputs is not None and len(tel.inputs) == 120
+    # split each 250 ms profile into 2 ms pieces (PWM edges are even ms, so they are on-grid)
+    from flexctl.sim import InputProfile
+
+    pieces = []
+    for prof in tel.inputs:
+        for j in range(125):
+            a, b = j * 2000, (j + 1) * 2000
+            assert not np.any((prof.start > a) & (prof.start < b))
+            assert not np.any((prof.stop > a) & (prof.stop < b))
+            pieces.append(InputProfile.constant(2000, prof.value_at(float(a))))
+    plant = setup.plant0.plant
+    x0 = np.zeros((1, plant.n_states))
+    ex = simulate(plant, Exact(), x0, duration_ticks=len(pieces) * 2000, period_ticks=2000,
+                  schedule=pieces)
+    rk = simulate(plant, RKGill(0.002, stepwise=True), x0,
+                  duration_ticks=len(pieces) * 2000, period_ticks=2000, schedule=pieces)
+    assert ex.x is not None and rk.x is not None
+    # the replay reproduces the closed-loop run
+    np.testing.assert_allclose(np.degrees(ex.x[::125, 0, 3:6]),
+                               tel.frame()[["roll_deg", "pitch_deg", "yaw_deg"]].to_numpy(),
+                               rtol=1e-9, atol=1e-12)
+    diff = np.abs(ex.x[-1, 0, 3:6] - rk.x[-1, 0, 3:6])
+    bound = _replay_bound(plant, pieces, ex.x[:-1, 0, :], 0.002)
+    assert np.all(diff <= bound), (diff, bound)
+    assert np.all(diff > 0.0)  # the methods do differ ...
+    assert np.all(bound < 1e-12)  # ... by less than a pico-radian after 15,000 steps
+
+
+def test_batch_rows_equal_single_runs() -> None:
+    sc = Scenario(duration_s=20.0)
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    batch = run_closed_loop(setup, ctl, Exact(), seeds=[3, 4, 5])
+    for i, seed in enumerate([3, 4, 5]):
+        one = run_closed_loop(setup, ctl, Exact(), seeds=[seed])
+        np.testing.assert_allclose(batch.data[:, i, :], one.data[:, 0, :], rtol=1e-9,
+                                   atol=1e-13)
+    assert not np.allclose(batch.data[:, 0, 29], batch.data[:, 1, 29])  # noise differs
+
+
+def test_pitch_filter_removes_the_riga_bias() -> None:
+    sc = Scenario(duration_s=600.0, seed=11)
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact())
+    df = tel.frame()
+    est_err = (df["pitch_est_deg"] - df["pitch_deg"]).to_numpy()[400:]
+    bias_deg = np.degrees(setup.sensors.orbit_rate_rad_s)
+    # a bias left in the rate would offset the estimate by about bias / K1 = 0.065 deg
+    assert abs(est_err.mean()) < 0.05 * bias_deg / setup.pitch_filter.K1
+    rate_err = (df["pitch_rate_est_deg_s"] - df["pitch_rate_deg_s"]).to_numpy()[400:]
+    assert abs(rate_err.mean()) < 0.05 * bias_deg
+
+
+def test_pd_regulates_and_pwm_rules_hold() -> None:
+    sc = Scenario(duration_s=300.0, seed=2)
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact())
+    s = summary(tel)
+    assert max(s["max_abs_attitude_error_settled_deg"]) < 0.02
+    counts = tel.frame()[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()
+    fired = counts[counts > 0]
+    assert fired.size and np.all(fired % 2 == 0) and fired.min() >= 30 and fired.max() <= 250
+    assert np.all((counts[:, 0::2] == 0) | (counts[:, 1::2] == 0))  # one of each pair
+    assert s["thruster_on_time_s"] == pytest.approx(counts[:-1].sum() * 1e-3)
+
+
+def test_float32_controller_runs_close_to_float64() -> None:
+    sc = Scenario(duration_s=100.0, sensor_noise=False)
+    setup = make_setup(sc)
+    a = run_closed_loop(setup, make_controller("pd", setup, np.float32), Exact())
+    b = run_closed_loop(setup, make_controller("pd", setup, np.float64), Exact())
+    att = ["roll_deg", "pitch_deg", "yaw_deg"]
+    d = np.abs(a.frame()[att].to_numpy() - b.frame()[att].to_numpy()).max()
+    assert d < 0.02  # single precision may flip a PWM count, not the response
+
+
+def test_integrators_agree_in_closed_loop() -> None:
+    sc = Scenario(duration_s=5.0, sensor_noise=False, initial_rate_deg_s=(0.01, 0.0, -0.01))
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    cols = ["roll_deg", "pitch_deg", "yaw_deg"]
+    ref = run_closed_loop(setup, ctl, make_integrator("exact", sc)).frame()[cols].to_numpy()
+    for name in ("rk-gill", "adaptive"):
+        got = run_closed_loop(setup, ctl, make_integrator(name, sc)).frame()[cols].to_numpy()
+        np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+def test_rotating_paddles_update_the_model() -> None:
+    sc = Scenario(duration_s=2.0, paddle_rate_deg_per_day=360.0 * 2000, sensor_noise=False,
+                  initial_rate_deg_s=(0.01, 0.01, 0.01))
+    setup = make_setup(sc)
+    assert setup.plant_at(1.0).model.gamma_rad != setup.plant0.model.gamma_rad
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact())
+    still = run_closed_loop(make_setup(sc.replace(paddle_rate_deg_per_day=0.0)),
+                            make_controller("pd", setup), Exact())
+    assert not np.allclose(tel.frame()["roll_deg"], still.frame()["roll_deg"], atol=1e-12)
+
+
+def test_bad_setup() -> None:
+    with pytest.raises(ParameterError, match="initial.wheel_speed_rpm"):
+        make_setup(Scenario(initial_wheel_speed_rpm=(4000.0, 0.0, 0.0, 0.0)))
+    with pytest.raises(ParameterError, match="--integrator"):
+        make_integrator("euler", Scenario())
+    with pytest.raises(ParameterError, match="--mode"):
+        make_controller("nope", make_setup(Scenario(duration_s=1.0)))
+    with pytest.raises(ParameterError, match="controller.kp"):
+        PDController((1.0, -1.0, 1.0), (1.0, 1.0, 1.0))
