@@ -80,6 +80,13 @@ class Design:
         }
 
 
+def _num(field_name: str, value: Any) -> float:
+    """A JSON number (not a string or boolean), finite."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(field_name, value, "must be a number")
+    return finite(field_name, value)
+
+
 def design_from_dict(obj: Any) -> Design:
     """Build a :class:`Design` from a decoded JSON object (validated)."""
     if not isinstance(obj, dict):
@@ -97,16 +104,16 @@ def design_from_dict(obj: Any) -> Design:
                 "design.compensator", comp_obj, 'must be null or {"K1": .., "K2": .., "K3": ..}'
             )
         comp = Compensator(
-            finite("design.compensator.K1", comp_obj["K1"]),
-            finite("design.compensator.K2", comp_obj["K2"]),
-            finite("design.compensator.K3", comp_obj["K3"]),
+            _num("design.compensator.K1", comp_obj["K1"]),
+            _num("design.compensator.K2", comp_obj["K2"]),
+            _num("design.compensator.K3", comp_obj["K3"]),
         )
     params = obj.get("params", {}) or {}
     if not isinstance(params, dict):
         raise ParameterError("design.params", params, "must be a JSON object of overrides")
     clean = {}
     for k, v in params.items():
-        x = finite(f"design.params.{k}", v)
+        x = _num(f"balloon.{k}", v)
         clean[str(k)] = x
     preset_name = obj.get("preset", "30cm")
     if not isinstance(preset_name, str):
@@ -114,7 +121,7 @@ def design_from_dict(obj: Any) -> Design:
     model_name = obj.get("model", "simplified")
     return Design(
         preset=preset_name,
-        kc=finite("design.kc", obj.get("kc", 5.0)),
+        kc=_num("design.kc", obj.get("kc", 5.0)),
         compensator=comp,
         model=str(model_name)
         if isinstance(model_name, str)

@@ -1,0 +1,80 @@
+"""analyze(): summary numbers against direct evaluations and closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexctl.balloon import Compensator, model, preset
+from flexctl.balloon.analysis import analyze, report_data
+from flexctl.balloon.params import DEFAULT_COMPENSATORS
+
+
+@pytest.mark.parametrize("form", ["simplified", "full"])
+def test_summary_matches_direct_evaluation(form: str) -> None:
+    p = preset("30cm")
+    comp = Compensator(*DEFAULT_COMPENSATORS["30cm"])
+    a = analyze(p, 5.0, comp, form)  # type: ignore[arg-type]
+    num, den = model.loop_polynomials(p, 5.0, comp, form)  # type: ignore[arg-type]
+    roots = np.sort_complex(np.roots(np.polyadd(den, num)))
+    np.testing.assert_allclose(np.sort_complex(a.closed_loop_poles), roots, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(a.open_loop_poles), np.sort_complex(np.roots(den)), atol=1e-9
+    )
+    s = 1j * math.sqrt(p.g / p.l)
+    err = abs(1.0 / (1.0 + np.polyval(num, s) / np.polyval(den, s)))
+    assert a.error_db_at_long_pendulum == pytest.approx(20 * math.log10(err), abs=1e-9)
+    assert a.stable == bool(np.all(roots.real < 0))
+    assert a.periods.T1 == pytest.approx(2 * math.pi * math.sqrt(p.l / p.g))
+
+
+def test_gain_margin_predicts_stability_boundary() -> None:
+    """python-control's gain margin at K_c = 1 is the critical gain of the uncompensated loop."""
+    p = preset("30cm")
+    gm = analyze(p, 1.0, None, "simplified").margins.gain_margin
+    assert 1.0 < gm < 5.0
+    assert analyze(p, gm * 0.999, None, "simplified").stable
+    assert not analyze(p, gm * 1.001, None, "simplified").stable
+
+
+def test_source_story_30cm() -> None:
+    """K_c = 1 stable, K_c = 5 swing diverges, the compensator restores stability at -20 dB."""
+    p = preset("30cm")
+    assert analyze(p, 1.0, None, "simplified").stable
+    a5 = analyze(p, 5.0, None, "simplified")
+    assert not a5.stable
+    ac = analyze(p, 5.0, Compensator(*DEFAULT_COMPENSATORS["30cm"]), "simplified")
+    assert ac.stable
+    assert ac.error_db_at_long_pendulum <= -20.0 + 1e-3
+    assert a5.error_db_at_long_pendulum < ac.error_db_at_long_pendulum  # G_c(0) = 1 - K3
+
+
+def test_full_model_line_pendulum_dipole() -> None:
+    """In the full loop the line pendulum is a near pole-zero cancellation: its closed-loop pair
+    stays within 1e-4 of the imaginary axis (reported, not hidden)."""
+    p = preset("30cm")
+    a = analyze(p, 5.0, Compensator(*DEFAULT_COMPENSATORS["30cm"]), "full")
+    w1 = 2 * math.pi / a.periods.long_exact
+    near = a.closed_loop_poles[np.abs(np.abs(a.closed_loop_poles) - w1) < 0.05 * w1]
+    assert near.size == 2
+    assert np.max(np.abs(near.real)) < 1e-4
+    assert a.max_real_part == pytest.approx(float(np.max(a.closed_loop_poles.real)))
+
+
+def test_report_data_contents() -> None:
+    p = preset("30cm")
+    d = report_data(
+        p, 5.0, None, "simplified", fallback_compensator=Compensator(*DEFAULT_COMPENSATORS["30cm"])
+    )
+    assert d.analysis.compensator is None
+    assert d.report_compensator.as_tuple() == DEFAULT_COMPENSATORS["30cm"]
+    assert len(d.steps.responses) == 3
+    lo, hi = d.swing_band
+    assert lo < d.analysis.long_pendulum_omega < hi
+    # locus at K = K_c reproduces the analysed closed-loop poles (uncompensated)
+    r = np.sort_complex(d.locus_uncompensated.roots_at(5.0))
+    np.testing.assert_allclose(
+        r, np.sort_complex(analyze(p, 5.0, None).closed_loop_poles), rtol=1e-6, atol=1e-8
+    )
