@@ -44,6 +44,12 @@ def small_spec(runs: int = 24, chunk: int = 5) -> str:
     return SMALL_SPEC.format(runs=runs, chunk=chunk)
 
 
+@pytest.fixture(name="make_spec_module", scope="module")
+def _make_spec_module() -> object:
+    """Module-scoped twin of ``make_spec``."""
+    return small_spec
+
+
 @pytest.fixture(name="make_spec")
 def _make_spec() -> object:
     """Factory fixture: ``make_spec(runs=24, chunk=5)`` returns the small spec's TOML text."""

@@ -1,0 +1,259 @@
+"""Real processes on loopback: a ``dask scheduler`` and two ``dask worker`` processes.
+
+* a campaign through the external cluster equals the embedded run, row for row and bit for bit;
+* a worker SIGKILLed mid-campaign: the campaign completes, no run lost or duplicated, and the
+  rows equal an uninterrupted run's;
+* the client (``flexctl campaign run``) SIGKILLed mid-campaign, then ``--resume``: the final
+  dataset equals an uninterrupted run's;
+* an invalid spec fails with exit code 2 before any run (no campaign folder is created).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+import psutil
+import pytest
+
+from flexctl.campaign.execution import run_campaign
+from flexctl.campaign.spec import parse_spec_text
+from flexctl.campaign.storage import load_runs, read_manifest
+
+BIN = Path(sys.executable).parent
+FLEXCTL = [sys.executable, "-m", "flexctl.cli"]
+# a campaign long enough (a few seconds) to be interrupted part-way: 120 chunks of 50 runs
+BIG_RUNS, BIG_CHUNK = 6000, 50
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_port(port: int, timeout: float = 30.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.1)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port}")
+
+
+def _stop(proc: subprocess.Popen) -> None:  # type: ignore[type-arg]
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+
+
+@dataclass
+class ExternalCluster:
+    address: str
+    scheduler: subprocess.Popen  # type: ignore[type-arg]
+    workers: list[subprocess.Popen]  # type: ignore[type-arg]
+
+
+@pytest.fixture
+def external_cluster(tmp_path: Path) -> Iterator[ExternalCluster]:
+    """``dask scheduler`` + two ``dask worker --no-nanny`` processes on 127.0.0.1."""
+    from distributed import Client
+
+    port = _free_port()
+    log = open(tmp_path / "dask.log", "wb")  # noqa: SIM115
+    sched = subprocess.Popen(
+        [
+            str(BIN / "dask"),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+        ],
+        stdout=log,
+        stderr=log,
+    )
+    address = f"tcp://127.0.0.1:{port}"
+    workers = []
+    try:
+        _wait_port(port)
+        for i in range(2):
+            workers.append(
+                subprocess.Popen(
+                    [
+                        str(BIN / "dask"),
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-dashboard",
+                        "--name",
+                        f"w{i}",
+                    ],
+                    stdout=log,
+                    stderr=log,
+                )
+            )
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield ExternalCluster(address, sched, workers)
+    finally:
+        for w in workers:
+            _stop(w)
+        _stop(sched)
+        log.close()
+
+
+@pytest.fixture(scope="module")
+def big(
+    make_spec_module: Callable[..., str], tmp_path_factory: pytest.TempPathFactory
+) -> tuple[str, pd.DataFrame]:
+    """The big campaign's spec text and its uninterrupted embedded run."""
+    text = make_spec_module(runs=BIG_RUNS, chunk=BIG_CHUNK)
+    out = tmp_path_factory.mktemp("big") / "ref"
+    run_campaign(parse_spec_text(text), text, out, workers=2, progress=False)
+    return text, load_runs(out)
+
+
+def _wait_chunks(directory: Path, at_least: int, timeout: float = 60.0) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            n = len(read_manifest(directory)["chunks"])
+        except Exception:  # noqa: BLE001 - folder not created yet
+            n = 0
+        if n >= at_least:
+            return n
+        time.sleep(0.02)
+    raise TimeoutError(f"{directory}: fewer than {at_least} chunks after {timeout} s")
+
+
+def test_external_cluster_equals_embedded(
+    external_cluster: ExternalCluster, embedded_run: Path, make_spec: Callable, tmp_path: Path
+) -> None:
+    text = make_spec()
+    out = tmp_path / "ext"
+    run_campaign(
+        parse_spec_text(text), text, out, scheduler=external_cluster.address, progress=False
+    )
+    pd.testing.assert_frame_equal(load_runs(out), load_runs(embedded_run), check_exact=True)
+    assert read_manifest(out)["chunks"] == read_manifest(embedded_run)["chunks"]
+
+
+@pytest.mark.slow
+def test_worker_killed_mid_campaign(
+    external_cluster: ExternalCluster, big: tuple[str, pd.DataFrame], tmp_path: Path
+) -> None:
+    text, reference = big
+    spec_path = tmp_path / "big.toml"
+    spec_path.write_text(text)
+    out = tmp_path / "killw"
+    client = subprocess.Popen(
+        [
+            *FLEXCTL,
+            "campaign",
+            "run",
+            str(spec_path),
+            "--out",
+            str(out),
+            "--scheduler",
+            external_cluster.address,
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        done_at_kill = _wait_chunks(out, 3)
+        external_cluster.workers[0].send_signal(signal.SIGKILL)
+        external_cluster.workers[0].wait(10)
+        _, err = client.communicate(timeout=120)
+    finally:
+        _stop(client)
+    assert client.returncode == 0, err.decode()
+    n_chunks = BIG_RUNS // BIG_CHUNK
+    assert done_at_kill < n_chunks, "the campaign finished before the worker was killed"
+    df = load_runs(out)
+    assert df["run_id"].tolist() == list(range(BIG_RUNS))  # none lost, none duplicated
+    pd.testing.assert_frame_equal(df, reference, check_exact=True)
+    assert read_manifest(out)["complete"] is True
+
+
+@pytest.mark.slow
+def test_client_sigkilled_then_resumed(big: tuple[str, pd.DataFrame], tmp_path: Path) -> None:
+    text, reference = big
+    spec_path = tmp_path / "big.toml"
+    spec_path.write_text(text)
+    out = tmp_path / "killc"
+    cmd = [*FLEXCTL, "campaign", "run", str(spec_path), "--out", str(out), "--quiet"]
+    client = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    children: list[psutil.Process] = []
+    try:
+        _wait_chunks(out, 2)
+        children = psutil.Process(client.pid).children(recursive=True)
+        os.kill(client.pid, signal.SIGKILL)
+        client.wait(10)
+    finally:
+        _stop(client)
+    done_at_kill = len(read_manifest(out)["chunks"])
+    assert done_at_kill < BIG_RUNS // BIG_CHUNK, "the campaign finished before the kill"
+    # the embedded cluster's worker processes exit with their parent
+    _, alive = psutil.wait_procs(children, timeout=20)
+    for p in alive:  # pragma: no cover - only if dask failed to clean up
+        p.kill()
+    assert not alive
+    partial = load_runs(out)
+    assert len(partial) == done_at_kill * BIG_CHUNK
+    res = subprocess.run([*cmd, "--resume"], capture_output=True, timeout=120)
+    assert res.returncode == 0, res.stderr.decode()
+    pd.testing.assert_frame_equal(load_runs(out), reference, check_exact=True)
+    # a second --resume has nothing left to do
+    again = subprocess.run([*cmd, "--resume"], capture_output=True, timeout=60)
+    assert again.returncode == 0 and b"(0 executed now)" in again.stdout
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (("sigma = 1500.0", "sigma = -1.0"), "dispersions.M.sigma"),
+        (
+            ('distribution = "uniform"', 'distribution = "lognormal"'),
+            "dispersions.I_G.distribution",
+        ),
+        (("[dispersions.M]", "[dispersions.mass]"), "dispersions.mass"),
+    ],
+)
+def test_invalid_spec_fails_before_any_run(
+    make_spec: Callable[..., str],
+    tmp_path: Path,
+    edit: tuple[str, str],
+    field: str,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from flexctl.cli import main
+
+    spec_path = tmp_path / "bad.toml"
+    spec_path.write_text(make_spec().replace(*edit))
+    out = tmp_path / "never"
+    assert main(["campaign", "run", str(spec_path), "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"flexctl: error: {field}:")
+    assert not out.exists()
