@@ -552,13 +552,11 @@ def body_torque_segments(
         return merged, np.repeat(t0[..., None, :], n_sub, axis=-2)
     interior = b[..., 1:-1].reshape(lead + (-1,))
     merged = np.concatenate([b[..., 0, :1], np.sort(interior, axis=-1), b[..., 0, -1:]], axis=-1)
-    mid = 0.5 * (merged[..., :-1] + merged[..., 1:])  # (N, S)
-    # phase index of each wheel at each midpoint
-    lo = b[..., None, :, 1:-1]  # (N, 1, 4, P-1)
-    phase = np.sum(mid[..., :, None, None] >= lo, axis=-1)  # (N, S, 4)
-    acc = np.take_along_axis(segment.accel[..., None, :, :],
-                             phase[..., None], axis=-1)[..., 0]  # (N, S, 4)
-    torque = -params.inertia * acc @ params.distribution.T
+    mid = 0.5 * (merged[..., :-1] + merged[..., 1:])[..., :, None]  # (N, S, 1)
+    acc = np.broadcast_to(segment.accel[..., None, :, 0], mid.shape[:-1] + b.shape[-2:-1])
+    for k in range(1, N_PHASES):  # phase of each wheel at each midpoint
+        acc = np.where(mid >= b[..., None, :, k], segment.accel[..., None, :, k], acc)
+    torque = (-params.inertia * acc) @ params.distribution.T
     return merged, torque
 
 
