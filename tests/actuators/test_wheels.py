@@ -284,3 +284,19 @@ def test_from_description_equals_from_constants(constants):
     b = wh.WheelParams.from_constants(constants)
     for name in a.__dataclass_fields__:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_event_times_equal_closed_forms(params):
+    j, ts, wmax = params.inertia, params.sliding_friction, params.max_speed
+    w0 = np.array([[10.0, -2.0, wmax - 0.5, 3.0]])
+    tm = np.array([[-0.05, 0.1, 0.1, -0.12]])
+    seg = wh.wheel_segment(w0, tm, 60.0, params)
+    b = seg.bounds[0]
+    assert b[0, 1] == pytest.approx(10.0 * j / (0.05 + ts), rel=1e-15)  # zero crossing
+    assert b[0, 2] == 60.0  # then reversed: -wmax not reached in 60 s at 1.95 rad/s^2
+    assert b[1, 1] == pytest.approx(2.0 * j / (0.1 + ts), rel=1e-15)
+    assert b[2, 1] == pytest.approx(0.5 * j / (0.1 - ts), rel=1e-13)  # limit reached
+    t_zero = 3.0 * j / (0.12 + ts)
+    assert b[3, 1] == pytest.approx(t_zero, rel=1e-15)
+    assert b[3, 2] == pytest.approx(t_zero + wmax * j / (0.12 - ts), rel=1e-14)  # opposite limit
+    assert seg.speed[0, 3, -1] == -wmax and seg.speed[0, 2, -1] == wmax
