@@ -214,6 +214,8 @@ class _Parser:
             out = Rational(_divmod(out.num, g)[0], _divmod(out.den, g)[0])
         if not out.num:
             out = Rational((), (Fraction(1),))
+        lead = out.den[-1]
+        out = Rational(tuple(x / lead for x in out.num), tuple(x / lead for x in out.den))
         return self._check(out, pos)
 
     def _check(self, r: Rational, pos: int) -> Rational:

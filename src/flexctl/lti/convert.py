@@ -363,6 +363,19 @@ def as_siso(sys: Any, *, field: str = "sys") -> SisoSystem:
     """
     if isinstance(sys, SisoSystem):
         return sys
+    if isinstance(sys, tuple | list) and len(sys) == 3:
+        return _from_zpk(*sys)
+    if isinstance(sys, tuple | list) and len(sys) == 2:
+        return _from_coeffs(_real_coeffs("num", sys[0]), _real_coeffs("den", sys[1]))
+    import sys as _sys
+
+    if "control" not in _sys.modules:  # not a python-control object; don't pay for the import
+        raise ParameterError(
+            field,
+            type(sys).__name__,
+            "must be a control.TransferFunction, control.StateSpace, (zeros, poles, gain) or "
+            "(num, den)",
+        )
     import control
 
     if isinstance(sys, control.TransferFunction | control.StateSpace):
@@ -378,10 +391,6 @@ def as_siso(sys: Any, *, field: str = "sys") -> SisoSystem:
         )
     if isinstance(sys, control.StateSpace):
         return _from_ss(sys.A, sys.B, sys.C, sys.D)
-    if isinstance(sys, tuple | list) and len(sys) == 3:
-        return _from_zpk(*sys)
-    if isinstance(sys, tuple | list) and len(sys) == 2:
-        return _from_coeffs(_real_coeffs("num", sys[0]), _real_coeffs("den", sys[1]))
     raise ParameterError(
         field,
         type(sys).__name__,
