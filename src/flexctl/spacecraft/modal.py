@@ -61,6 +61,7 @@ __all__ = [
     "CantileverMode",
     "Labelling",
     "modal_table",
+    "modal_arrays",
     "labelling_for",
     "cantilever_table",
 ]
@@ -207,21 +208,14 @@ def labelling_for(model: object) -> Labelling:
         if len(apps) == 2 and apps[0].type_name == apps[1].type_name:
             n = apps[0].modes.count
             s = 1.0 / math.sqrt(2.0)
-            S = np.zeros((2 * n, 2 * n))
             d1, d2 = model.delta
-            groups, sym = [], []
-            for j in range(n):
-                plus = np.linalg.norm(d1[:, j] + d2[:, j])
-                minus = np.linalg.norm(d1[:, j] - d2[:, j])
-                c = 1.0 if plus <= minus else -1.0
-                S[j, j], S[j, n + j] = s, c * s
-                S[n + j, j], S[n + j, n + j] = s, -c * s
-                groups.append(apps[0].modes.names[j])
-                sym.append(True)
-            for j in range(n):
-                groups.append(apps[0].modes.names[j])
-                sym.append(False)
-            return Labelling(S, tuple(groups), tuple(sym))
+            plus = ((d1 + d2) ** 2).sum(axis=0)
+            minus = ((d1 - d2) ** 2).sum(axis=0)
+            c = np.where(plus <= minus, 1.0, -1.0)
+            eye = np.eye(n)
+            S = np.block([[s * eye, s * np.diag(c)], [s * eye, -s * np.diag(c)]])
+            names = apps[0].modes.names
+            return Labelling(S, names + names, (True,) * n + (False,) * n)
         groups = [f"{a.name} {nm}" for a in apps for nm in a.modes.names]
         return Labelling(np.eye(n_tot), tuple(groups), tuple([None] * n_tot))
     if isinstance(model, ReducedModel):
@@ -234,28 +228,16 @@ def labelling_for(model: object) -> Labelling:
     raise ParameterError("model", type(model).__name__, "has no mode-labelling rule")
 
 
-def _rigid_names(r_shapes: Array, tmap: Array, rmap: Array) -> list[str]:
-    names = []
-    for k in range(r_shapes.shape[1]):
-        t = tmap @ r_shapes[:, k]
-        q = rmap @ r_shapes[:, k]
-        if np.linalg.norm(t) >= np.linalg.norm(q):
-            names.append("rigid translation " + AXES_TRANSLATION[int(np.argmax(np.abs(t)))])
-        else:
-            names.append("rigid rotation " + AXES_ROTATION[int(np.argmax(np.abs(q)))])
-    return names
-
-
-def _rigid_order(r_shapes: Array, tmap: Array, rmap: Array) -> list[int]:
-    """Rigid modes: translations x, y, z first, then rotations roll, pitch, yaw."""
-    keys = []
-    for k in range(r_shapes.shape[1]):
-        t, q = tmap @ r_shapes[:, k], rmap @ r_shapes[:, k]
-        if np.linalg.norm(t) >= np.linalg.norm(q):
-            keys.append((0, int(np.argmax(np.abs(t)))))
-        else:
-            keys.append((1, int(np.argmax(np.abs(q)))))
-    return sorted(range(len(keys)), key=lambda k: keys[k])
+def _rigid_classes(r_shapes: Array, tmap: Array, rmap: Array) -> tuple[list[int], list[str]]:
+    """Order (translations x, y, z, then rotations roll, pitch, yaw) and names of rigid modes."""
+    t, q = tmap @ r_shapes, rmap @ r_shapes
+    is_rot = (q**2).sum(axis=0) > (t**2).sum(axis=0)
+    axis = np.where(is_rot, np.argmax(np.abs(q), axis=0), np.argmax(np.abs(t), axis=0))
+    keys = [(int(r), int(a)) for r, a in zip(is_rot, axis, strict=True)]
+    order = sorted(range(len(keys)), key=lambda k: keys[k])
+    names = [("rigid rotation " + AXES_ROTATION[keys[k][1]]) if keys[k][0]
+             else ("rigid translation " + AXES_TRANSLATION[keys[k][1]]) for k in order]
+    return order, names
 
 
 def modal_table(model: SecondOrder, *, labelling: Labelling | None = None) -> ModalTable:
@@ -270,97 +252,116 @@ def modal_table(model: SecondOrder, *, labelling: Labelling | None = None) -> Mo
     labelling : Labelling, optional
         Naming basis; default :func:`labelling_for` the model.
     """
-    mm, dd, kk = model.M, model.D, model.K
     nr = model.n_rigid
-    n = mm.shape[0]
-    ne = n - nr
     lab = labelling if labelling is not None else labelling_for(model)
-    mrr, mre, mee = mm[:nr, :nr], mm[:nr, nr:], mm[nr:, nr:]
-    g = np.linalg.solve(mrr, mre)  # M_rr^-1 M_re
-    schur = mee - mre.T @ g
-    ke = kk[nr:, nr:]
-    w2, psi = sla.eigh(ke, schur)
-    if np.any(w2 <= 0):
-        raise ParameterError("K", float(w2.min()), "elastic stiffness must be positive definite")
-    omega_e = np.sqrt(w2)
-    # sign convention: largest |component| of psi positive
-    big = np.argmax(np.abs(psi), axis=0)
-    psi = psi * np.sign(psi[big, np.arange(ne)])
-    # damped eigenvalues in the modal basis
-    cd = psi.T @ dd[nr:, nr:] @ psi
-    a_red = np.block([[np.zeros((ne, ne)), np.eye(ne)], [-np.diag(w2), -cd]])
-    lam = np.linalg.eigvals(a_red)
-    lam = lam[lam.imag > 0]
-    if lam.size != ne:
-        raise ParameterError("D", "", "elastic modes must be underdamped", show_value=False)
-    lam = lam[np.argsort(np.abs(lam))]
-    # rigid shapes
-    mu, vr = np.linalg.eigh(mrr)
-    r_shapes = vr / np.sqrt(mu)
-    r_shapes = r_shapes[:, _rigid_order(r_shapes, model.translation_map(), model.rotation_map())]
-    phi = np.zeros((n, n))
-    phi[:nr, :nr] = r_shapes
-    phi[:nr, nr:] = -g @ psi
-    phi[nr:, nr:] = psi
     tmap, rmap = model.translation_map(), model.rotation_map()
-    # effective masses
-    minv_rr = np.linalg.inv(mrr)
-    minv = np.linalg.inv(mm)
-    tm = np.zeros((6, n))
-    tm[:3, :nr], tm[3:, :nr] = tmap, rmap
-    f_lf = np.einsum("ij,jk,ik->i", tm[:, :nr], minv_rr, tm[:, :nr])
-    f_hf = np.einsum("ij,jk,ik->i", tm, minv, tm)
-    body = tm @ phi  # (6, n) body motion of each mode
+    omega_e, lam, phi = modal_arrays(model.M, model.D, model.K, nr)
+    r_order, rigid_names = _rigid_classes(phi[:nr, :nr], tmap, rmap)
+    phi[:, :nr] = phi[:, r_order]
+    n = phi.shape[0]
+    ne = n - nr
+    tm = np.zeros((6, nr))
+    tm[:3], tm[3:] = tmap, rmap
+    body = tm @ phi[:nr]  # (6, n) body motion of each mode
+    b2 = body**2
+    # Phi Phi^T = M^-1: the body accelerances are sums of squared body amplitudes
+    f_hf = b2.sum(axis=1)
+    f_lf = b2[:, :nr].sum(axis=1)
     active = f_lf > 1e-300  # axes the model represents (no translation in rotational models)
     scale = np.zeros(6)
     scale[active] = 1.0 / (f_lf[active] * f_hf[active])
-    meff = body**2 * scale[:, None]
-    # rigid modes: (T phi)^2 / f_lf, the rigid-body mass (inertia) they carry
+    meff = b2 * scale[:, None]
     lf_inv = np.zeros(6)
     lf_inv[active] = 1.0 / f_lf[active]
-    meff[:, :nr] = body[:, :nr] ** 2 * (lf_inv**2)[:, None]
+    meff[:, :nr] = b2[:, :nr] * (lf_inv**2)[:, None]  # rigid: the rigid-body mass they carry
     part = meff * f_lf[:, None]
+    coupled = part >= COUPLING_THRESHOLD
     # naming
-    c = lab.S @ psi
-    energy = c**2
+    energy = (lab.S @ phi[nr:, nr:]) ** 2
     groups = list(dict.fromkeys(lab.group))
-    gidx = np.array([groups.index(gname) for gname in lab.group])
-    sym_mask = np.array([s is True for s in lab.symmetric])
-    has_sym = any(s is not None for s in lab.symmetric)
-    rigid_names = _rigid_names(r_shapes, tmap, rmap)
+    gpos = {gname: i for i, gname in enumerate(groups)}
+    onehot = np.zeros((len(groups), ne))
+    onehot[[gpos[gname] for gname in lab.group], np.arange(ne)] = 1.0
+    dominant = np.argmax(onehot @ energy, axis=0)
+    has_sym = any(x is not None for x in lab.symmetric)
+    sym_mask = np.array([x is True for x in lab.symmetric], dtype=float)
+    sym_share = (sym_mask @ energy) / energy.sum(axis=0)
+    body_l, meff_l, part_l, coup_l = body.T.tolist(), meff.T.tolist(), part.T.tolist(), \
+        coupled.T.tolist()
+    wn = np.abs(lam)
+    f_l = (wn / (2 * math.pi)).tolist()
+    z_l = (-lam.real / wn).tolist()
+    f0_l = (omega_e / (2 * math.pi)).tolist()
+    ss_l = sym_share.tolist()
     modes: list[SystemMode] = []
-    order_r = list(range(nr))
-    for k in order_r:
-        b = body[:, k]
-        modes.append(_make_mode(len(modes) + 1, rigid_names[k], True, 0.0, 0.0, 0.0, b,
-                                meff[:, k], part[:, k], "rigid", "", 0.0))
-    for k in range(ne):
-        col = nr + k
-        e = energy[:, k]
-        tot = float(e.sum())
-        share = np.bincount(gidx, weights=e, minlength=len(groups))
-        j = int(np.argmax(share))
-        if has_sym:
-            ss = float(e[sym_mask].sum() / tot)
-            sym = "symmetric" if ss >= 2 / 3 else "antisymmetric" if ss <= 1 / 3 else "mixed"
-            name = _mode_name(groups[j], sym)
+    for k in range(n):
+        if k < nr:
+            name, f, zeta, f0, sym, cant, share = rigid_names[k], 0.0, 0.0, 0.0, "rigid", "", 0.0
         else:
-            ss, sym, name = float("nan"), "", groups[j]
-        lam_k = lam[k]
-        wn = float(abs(lam_k))
-        modes.append(_make_mode(len(modes) + 1, name, False, wn / (2 * math.pi),
-                                float(-lam_k.real / wn), float(omega_e[k] / (2 * math.pi)),
-                                body[:, col], meff[:, col], part[:, col], sym, groups[j],
-                                ss if has_sym else 0.0))
+            e = k - nr
+            cant = groups[int(dominant[e])]
+            f, zeta, f0 = f_l[e], z_l[e], f0_l[e]
+            if has_sym:
+                share = ss_l[e]
+                sym = "symmetric" if share >= 2 / 3 else "antisymmetric" if share <= 1 / 3 \
+                    else "mixed"
+                name = _mode_name(cant, sym)
+            else:
+                share, sym, name = 0.0, "", cant
+        modes.append(_make_mode(k + 1, name, k < nr, f, zeta, f0, body_l[k], meff_l[k],
+                                part_l[k], coup_l[k], sym, cant, share))
     omega = np.concatenate([np.zeros(nr), omega_e])
     eig = np.concatenate([np.zeros(nr, dtype=complex), lam])
     return ModalTable(tuple(modes), phi, omega, eig)
 
 
-def _make_mode(index: int, name: str, rigid: bool, f: float, zeta: float, f0: float, body: Array,
-               meff: Array, part: Array, sym: str, cant: str, share: float) -> SystemMode:
-    t_axes = tuple(AXES_TRANSLATION[a] for a in range(3) if part[a] >= COUPLING_THRESHOLD)
-    r_axes = tuple(AXES_ROTATION[a] for a in range(3) if part[3 + a] >= COUPLING_THRESHOLD)
+def modal_arrays(
+    M: Array, D: Array, K: Array, n_rigid: int
+) -> tuple[Array, NDArray[np.complex128], Array]:
+    """Kernel of :func:`modal_table` (see the module docstring for the method).
+
+    Returns
+    -------
+    omega_e : ndarray (n - n_rigid,)
+        Undamped elastic angular frequencies [rad/s], ascending.
+    lam : ndarray (n - n_rigid,) complex
+        Damped eigenvalues (upper half plane), matched to ``omega_e`` [1/s].
+    phi : ndarray (n, n)
+        Mass-normalised undamped shapes, rigid first (eigenvectors of M_rr order).
+    """
+    nr = n_rigid
+    n = M.shape[0]
+    ne = n - nr
+    mrr, mre, mee = M[:nr, :nr], M[:nr, nr:], M[nr:, nr:]
+    g = np.linalg.solve(mrr, mre)  # M_rr^-1 M_re
+    schur = mee - mre.T @ g
+    w2, psi = sla.eigh(K[nr:, nr:], schur, check_finite=False)
+    if np.any(w2 <= 0):
+        raise ParameterError("K", float(w2.min()), "elastic stiffness must be positive definite")
+    omega_e = np.sqrt(w2)
+    big = np.argmax(np.abs(psi), axis=0)  # sign: largest |component| positive
+    psi = psi * np.sign(psi[big, np.arange(ne)])
+    cd = psi.T @ D[nr:, nr:] @ psi
+    a_red = np.zeros((2 * ne, 2 * ne))
+    a_red[:ne, ne:] = np.eye(ne)
+    a_red[ne:, :ne] = -np.diag(w2)
+    a_red[ne:, ne:] = -cd
+    lam = np.linalg.eigvals(a_red)
+    lam = lam[lam.imag > 0]
+    if lam.size != ne:
+        raise ParameterError("D", "", "elastic modes must be underdamped", show_value=False)
+    lam = lam[np.argsort(np.abs(lam))]
+    mu, vr = np.linalg.eigh(mrr)
+    phi = np.zeros((n, n))
+    phi[:nr, :nr] = vr / np.sqrt(mu)
+    phi[:nr, nr:] = -g @ psi
+    phi[nr:, nr:] = psi
+    return omega_e, np.asarray(lam, dtype=complex), phi
+
+
+def _make_mode(index: int, name: str, rigid: bool, f: float, zeta: float, f0: float,
+               body: list[float], meff: list[float], part: list[float], coupled: list[bool],
+               sym: str, cant: str, share: float) -> SystemMode:
     return SystemMode(
         index=index,
         name=name,
@@ -368,14 +369,14 @@ def _make_mode(index: int, name: str, rigid: bool, f: float, zeta: float, f0: fl
         frequency_hz=f,
         damping=zeta,
         undamped_frequency_hz=f0,
-        translation=(float(body[0]), float(body[1]), float(body[2])),
-        rotation=(float(body[3]), float(body[4]), float(body[5])),
-        effective_mass=(float(meff[0]), float(meff[1]), float(meff[2])),
-        effective_inertia=(float(meff[3]), float(meff[4]), float(meff[5])),
-        participation_translation=(float(part[0]), float(part[1]), float(part[2])),
-        participation_rotation=(float(part[3]), float(part[4]), float(part[5])),
-        translation_axes=t_axes,
-        rotation_axes=r_axes,
+        translation=(body[0], body[1], body[2]),
+        rotation=(body[3], body[4], body[5]),
+        effective_mass=(meff[0], meff[1], meff[2]),
+        effective_inertia=(meff[3], meff[4], meff[5]),
+        participation_translation=(part[0], part[1], part[2]),
+        participation_rotation=(part[3], part[4], part[5]),
+        translation_axes=tuple(AXES_TRANSLATION[a] for a in range(3) if coupled[a]),
+        rotation_axes=tuple(AXES_ROTATION[a] for a in range(3) if coupled[3 + a]),
         symmetry=sym,
         cantilever=cant,
         symmetric_share=share,
