@@ -238,8 +238,8 @@ def report_data(
     if comp is None:
         raise ParameterError("fallback_compensator", None, "is required without a compensator")
     minor = root_locus_map(model.minor_loop_tf(p, form))
-    lu = root_locus_map(model.open_loop(p, 1.0, None, form), k_max=max(4.0 * kc, 20.0))
-    lc = root_locus_map(model.open_loop(p, 1.0, comp, form), k_max=max(4.0 * kc, 20.0))
+    lu = root_locus_map(model.open_loop(p, 1.0, None, form))
+    lc = root_locus_map(model.open_loop(p, 1.0, comp, form))
     t = np.linspace(0.0, t_step, 2001)
     labels, ys = [], []
     for g, c, lab in (

@@ -77,11 +77,33 @@ def summary_lines(a: BalloonAnalysis) -> list[str]:
     return lines
 
 
-def _zoom(data: RootLocusData, ax: Any, title: str, kc: float) -> None:
+def _locus_panel(
+    data: RootLocusData, ax: Any, title: str, kc: float, label: str, zoom_omega: float | None
+) -> None:
+    """Locus with the roots at the operating gain; ``zoom_omega`` frames the swing pair."""
     root_locus_plot(data, ax, title=title, show_asymptotes=False)
     r = data.roots_at(kc)
-    ax.plot(r.real, r.imag, "*", color="tab:red", ms=9, label=f"K_c = {kc:g}")
+    ax.plot(r.real, r.imag, "*", color="tab:red", ms=9, label=label)
     ax.legend(loc="lower left", fontsize=7)
+    if zoom_omega is None:
+        pts = np.concatenate([data.open_loop_poles, data.open_loop_zeros, r])
+        span = 1.25 * float(np.max(np.abs(pts)))
+        ax.set_xlim(-span, 0.35 * span)
+        ax.set_ylim(-span, span)
+        return
+    allr = np.concatenate([data.roots.ravel(), r])
+
+    def near(z: np.ndarray) -> np.ndarray:  # the swing pair region, not the fast branches
+        return (
+            (z.imag > 0.9 * zoom_omega) & (z.imag < 1.1 * zoom_omega) & (z.real > -0.1 * zoom_omega)
+        )
+
+    band = allr[near(allr)]
+    x0, x1 = float(np.min(band.real)), float(np.max(band.real))
+    y0, y1 = float(np.min(band.imag)), float(np.max(band.imag))
+    pad = 0.15 * max(x1 - x0, y1 - y0, 1e-3 * zoom_omega)
+    ax.set_xlim(min(x0, 0.0) - pad, max(x1, 0.0) + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
 
 
 def write_figures(data: ReportData, out: Path) -> list[Path]:
@@ -102,27 +124,35 @@ def write_figures(data: ReportData, out: Path) -> list[Path]:
         plt.close(fig)
         paths.append(path)
 
-    # 1. minor loop
-    fig, ax = plt.subplots(figsize=(6.5, 5.0))
-    root_locus_plot(
-        data.minor_locus, ax, title="root locus of the velocity-feedback minor loop G_0"
-    )
-    r1 = data.minor_locus.roots_at(1.0)
-    ax.plot(r1.real, r1.imag, "*", color="tab:red", ms=9, label="K = 1 (actual loop)")
-    ax.legend(loc="lower left", fontsize=7)
+    ws = 2 * np.pi / a.periods.short_exact
+    # 1. minor loop (its operating gain is 1: G_0 already carries n^2 K_T K_f / (R I_T))
+    fig, axs = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    for ax, zoom in ((axs[0], None), (axs[1], ws)):
+        _locus_panel(
+            data.minor_locus,
+            ax,
+            "minor loop G_0" + (" (swing pair zoom)" if zoom else ""),
+            1.0,
+            "K = 1 (actual loop)",
+            zoom,
+        )
     save(fig, FIGURES[0])
 
     # 2./3. whole loop without and with compensation: full view and swing-pair zoom
-    ws = 2 * np.pi / a.periods.short_exact
     for name, locus, what in (
         (FIGURES[1], data.locus_uncompensated, "without compensation"),
         (FIGURES[2], data.locus_compensated, "with compensation"),
     ):
         fig, axs = plt.subplots(1, 2, figsize=(11.0, 5.0))
-        _zoom(locus, axs[0], f"elevation loop {what} (K = K_c)", kc)
-        _zoom(locus, axs[1], f"swing pair {what} (zoom)", kc)
-        axs[1].set_xlim(-0.6 * ws * 0.25, 0.3 * ws * 0.25)
-        axs[1].set_ylim(0.8 * ws, 1.15 * ws)
+        for ax, zoom in ((axs[0], None), (axs[1], ws)):
+            _locus_panel(
+                locus,
+                ax,
+                f"elevation loop {what}" + (" (swing pair zoom)" if zoom else ", K = K_c"),
+                kc,
+                f"K_c = {kc:g}",
+                zoom,
+            )
         save(fig, name)
 
     # 4. step responses
