@@ -229,3 +229,14 @@ def test_bad_setup() -> None:
         make_controller("nope", make_setup(Scenario(duration_s=1.0)))
     with pytest.raises(ParameterError, match="controller.kp"):
         PDController((1.0, -1.0, 1.0), (1.0, 1.0, 1.0))
+
+
+def test_pitch_reference_at_orbit_rate() -> None:
+    sc = Scenario(duration_s=600.0, pitch_orbit_reference=True, sensor_noise=False)
+    setup = make_setup(sc)
+    df = run_closed_loop(setup, make_controller("pd", setup), Exact()).frame()
+    w_deg = np.degrees(setup.sensors.orbit_rate_rad_s)
+    np.testing.assert_allclose(df["pitch_cmd_deg"].iloc[-1] - 0.0, w_deg * 600.0, rtol=1e-12)
+    # the satellite turns with the orbit frame: its inertial pitch rate settles at the orbit rate
+    late = df["pitch_rate_deg_s"].to_numpy()[-400:]
+    assert abs(late.mean() - w_deg) < 0.05 * w_deg

@@ -39,17 +39,15 @@ class Ets6Plant:
         PACC outputs ``a = pacc @ z''`` [m/s^2].
     momentum_rows : ndarray, shape (3, n_dof)
         Angular momentum of body and paddles ``h = momentum_rows @ z'`` [N m s] (rows of M).
+    n_dof : int
+        Number of generalised coordinates (20).
     """
 
     model: HybridModel
     plant: LinearPlant
     pacc: NDArray[np.float64]
     momentum_rows: NDArray[np.float64]
-
-    @property
-    def n_dof(self) -> int:
-        """Number of generalised coordinates (20)."""
-        return self.model.n_dof
+    n_dof: int
 
     def accelerations(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
         """``z''`` (N, n_dof) for states (N, 2 n_dof) and inputs (N, 9)."""
@@ -65,4 +63,5 @@ def build_plant(model: HybridModel, thrusters: ThrusterParams) -> Ets6Plant:
     w[3:, THRUST_COLS] = unit_torque_matrix(thrusters)
     w[3:, TORQUE_COLS] = np.eye(3)
     plant = LinearPlant.second_order(model.M, model.D, model.K, model.B_ft @ w)
-    return Ets6Plant(model, plant, pacc_output_matrix(model), np.array(model.M[3:6, :]))
+    return Ets6Plant(model, plant, pacc_output_matrix(model), np.array(model.M[3:6, :]),
+                     model.n_dof)

@@ -245,11 +245,20 @@ class _LinearSegmentPropagator(Propagator):
 
 
 class ExactPropagator(_LinearSegmentPropagator):
-    """Exact ZOH propagation, ``expm`` cached per piece length in ticks."""
+    """Exact ZOH propagation, ``expm`` cached per piece length in ticks.
 
-    def __init__(self, plant: LinearPlant, clock: TickClock, superpose: bool) -> None:
+    For batches, the columns of ``Gamma(L)`` needed by the pulse superposition are gathered from
+    a dense, lazily filled table indexed by ``L / grid`` (lengths on the ``grid``, e.g. whole
+    milliseconds for PWM edges); lengths off the grid (exactly located events) use the cache.
+    """
+
+    def __init__(self, plant: LinearPlant, clock: TickClock, superpose: bool,
+                 grid_ticks: int) -> None:
         super().__init__(plant, clock)
         self.superpose = superpose
+        self.grid = float(grid_ticks)
+        self._dense = np.zeros((0, plant.n_inputs, plant.n_states))  # [L / grid, col, :]
+        self._filled = np.zeros(0, dtype=bool)
 
     def phi_gamma(self, length: float) -> tuple[FloatArray, FloatArray]:
         """(Phi, Gamma) over ``length`` ticks (cached per distinct length)."""
@@ -261,6 +270,28 @@ class ExactPropagator(_LinearSegmentPropagator):
 
     def segment(self, a: float, b: float) -> tuple[FloatArray, FloatArray]:
         return self.phi_gamma(b - a)
+
+    def gamma_columns(self, lengths: FloatArray, cols: NDArray[np.int64]) -> FloatArray:
+        """``Gamma(lengths[..., p])[:, cols[p]]``, shape ``lengths.shape + (n,)``."""
+        idx = np.rint(lengths / self.grid).astype(np.int64)
+        on = (idx * self.grid == lengths) & (idx >= 0)
+        top = int(idx[on].max()) + 1 if on.any() else 0
+        if top > self._filled.shape[0]:
+            grow = top - self._filled.shape[0]
+            n, m = self.lin.n_states, self.lin.n_inputs
+            self._dense = np.concatenate([self._dense, np.zeros((grow, m, n))])
+            self._filled = np.concatenate([self._filled, np.zeros(grow, dtype=bool)])
+        safe = np.where(on, idx, 0)
+        if not self._filled[safe].all():
+            for j in np.unique(safe[~self._filled[safe]]):
+                self._dense[j] = self.phi_gamma(float(j) * self.grid)[1].T
+                self._filled[j] = True
+        out = self._dense[safe, np.broadcast_to(cols, lengths.shape)]
+        if not on.all():
+            for pos in zip(*np.nonzero(~on), strict=True):
+                c = int(cols[pos[-1]])
+                out[pos] = self.phi_gamma(float(lengths[pos]))[1][:, c]
+        return out
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         if not self.superpose:
@@ -282,13 +313,13 @@ class ExactPropagator(_LinearSegmentPropagator):
                 c = int(profile.cols[p])
                 acc += amp * (self.phi_gamma(T - s)[1][:, c] - self.phi_gamma(T - e)[1][:, c])
             return out + acc
-        lengths = np.concatenate([T - profile.start.ravel(), T - profile.stop.ravel()])
-        uniq, inv = np.unique(lengths, return_inverse=True)
-        G = np.stack([self.phi_gamma(float(L))[1][:, profile.cols] for L in uniq])  # (U, n, P)
-        inv = inv.reshape(2, n_runs, P)
-        pidx = np.arange(P)
-        diff = G[inv[0], :, pidx] - G[inv[1], :, pidx]  # (N, P, n)
-        return out + np.einsum("np,npk->nk", profile.amp, diff)
+        live = np.any((profile.start != profile.stop) & (profile.amp != 0.0), axis=0)
+        if not live.any():
+            return out
+        cols = profile.cols[live]
+        edges = np.stack([profile.start[:, live], profile.stop[:, live]])  # (2, N, P')
+        g = self.gamma_columns(T - edges, cols)
+        return out + np.einsum("np,npk->nk", profile.amp[:, live], g[0] - g[1])
 
 
 class RKGillPropagator(_LinearSegmentPropagator):
@@ -446,9 +477,16 @@ class Exact:
     ----------
     superpose : bool
         Propagate a period by pulse superposition (default) or segment by segment.
+    grid_s : float
+        Edge grid [s] of the dense table used for batches (default 0.001 s, the PWM count);
+        edges off the grid are still exact (cached per length instead).
     """
 
     superpose: bool = True
+    grid_s: float = 0.001
+
+    def __post_init__(self) -> None:
+        positive("integrator.grid_s", self.grid_s)
 
     def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
         """Propagator (with its expm cache) for ``plant``."""
@@ -456,7 +494,8 @@ class Exact:
             raise ParameterError(
                 "integrator", "exact", "needs a linear plant (use Adaptive or RKGill)"
             )
-        return ExactPropagator(plant, clock, self.superpose)
+        return ExactPropagator(plant, clock, self.superpose,
+                               clock.period_ticks("integrator.grid_s", self.grid_s))
 
 
 _IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")

@@ -10,6 +10,7 @@ returned, so a run can be continued or split without hidden state.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -139,7 +140,7 @@ def simulate(
         x = np.array(x0, dtype=float, ndmin=2)
         if x.ndim != 2 or x.shape[1] != plant.n_states:
             raise ParameterError("x0", x.shape, f"must have shape (N, {plant.n_states})")
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
             raise ParameterError("x0", "values", "must be finite")
         state = SimState(0, x, integrator.prepare(plant, clock))
     elif x0 is not None:
@@ -164,7 +165,7 @@ def simulate(
             )
         x = prop.propagate(x, prof, t)
         t += period_ticks
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
             raise ParameterError("simulation", float(t * clock.tick_s), "state became non-finite")
         if xs is not None:
             xs[k + 1] = x

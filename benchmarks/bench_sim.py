@@ -1,0 +1,167 @@
+"""Benchmark: the simulation engine and the ETS-VI closed loop, against baselines, in one process.
+
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
+
+1. Full 2500 s ETS-VI scenario (20-DOF plant, PD on the thrusters with the five PWM rules,
+   wheels' speed loop, Earth sensor / RIGA noise and quantisation, pitch filter, PACC), per
+   integrator: exact (event-driven ZOH), RK-Gill 2 ms (step matrices from the tableau, cached
+   powers), RK-Gill 2 ms stepwise (the tableau applied step by step), wheel mode (exact).
+2. A batch of 100 runs (seeds 0..99) in one call (exact).
+3. Baselines on the same 40-state plant with a 4 Hz sampled PD and no actuator logic: our exact
+   engine, a ``solve_ivp`` loop (one call per 0.25 s cycle), and ``control.input_output_response``
+   (one call per cycle, the state carried over); with their attitude differences from ours.
+4. Telemetry memory for 2500 s at 4 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import control
+from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
+from flexctl.sim import Exact, InputProfile, RKGill, simulate
+
+
+def _best(fn, repeat: int) -> tuple[float, object]:
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def closed_loop_section(duration: float, repeat: int) -> None:
+    sc = Scenario(duration_s=duration)
+    setup = make_setup(sc)
+    pd = make_controller("pd", setup)
+    print(f"\n== ETS-VI closed loop, {duration:g} s, 20-DOF, PD thrusters + sensors + filter ==")
+    print(f"{'method':42s} {'wall [s]':>10s} {'x real time':>12s}")
+    rows = [
+        ("exact (event-driven ZOH)", lambda: run_closed_loop(setup, pd, make_integrator(
+            "exact", sc))),
+        ("rk-gill 2 ms (tableau step matrices)", lambda: run_closed_loop(setup, pd, RKGill(
+            0.002))),
+    ]
+    wheel = make_controller("pd-wheel", setup)
+    rows.append(("wheel mode, exact", lambda: run_closed_loop(setup, wheel, Exact())))
+    for name, fn in rows:
+        wall, _ = _best(fn, repeat)
+        print(f"{name:42s} {wall:10.3f} {duration / wall:12.0f}")
+    short = min(duration, 100.0)
+    sc_s = Scenario(duration_s=short)
+    setup_s = make_setup(sc_s)
+    wall, _ = _best(lambda: run_closed_loop(setup_s, make_controller("pd", setup_s),
+                                            RKGill(0.002, stepwise=True)), 1)
+    print(f"{'rk-gill 2 ms stepwise (' + format(short, 'g') + ' s run)':42s} {wall:10.3f} "
+          f"{short / wall:12.0f}")
+
+
+def batch_section(duration: float, n_runs: int) -> None:
+    sc = Scenario(duration_s=duration)
+    setup = make_setup(sc)
+    pd = make_controller("pd", setup)
+    t0 = time.perf_counter()
+    tel = run_closed_loop(setup, pd, Exact(), seeds=list(range(n_runs)))
+    wall = time.perf_counter() - t0
+    print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call) ==")
+    print(f"wall {wall:.2f} s; {n_runs * duration / wall:,.0f} simulated s per wall s; "
+          f"telemetry {tel.data.nbytes / 1e6:.0f} MB")
+
+
+def baseline_section(duration: float) -> None:
+    sc = Scenario(duration_s=duration)
+    setup = make_setup(sc)
+    plant = setup.plant0.plant
+    A, B = plant.A, plant.B
+    nd = A.shape[0] // 2
+    inertia = np.diag(setup.plant0.model.inertia)
+    wn, zeta = 0.04, 0.7
+    kp, kd = inertia * wn**2, 2 * zeta * wn * inertia
+    cmd = sc.commands
+    period = 0.25
+    n = sc.n_cycles
+    Bt = B[:, 6:9]  # body-torque inputs
+
+    def law(t: float, x: np.ndarray) -> np.ndarray:
+        return -kp * (x[3:6] - cmd.at(t)) - kd * x[nd + 3: nd + 6]
+
+    # ours: the exact engine with the sampled PD (torque held over the cycle)
+    def ours() -> np.ndarray:
+        def ctl(t_ticks: int, x: np.ndarray) -> InputProfile:
+            u = np.zeros((1, 9))
+            u[0, 6:9] = law(t_ticks * 1e-6, x[0])
+            return InputProfile.constant(250_000, u)
+
+        res = simulate(plant, Exact(), np.zeros(2 * nd), duration_ticks=n * 250_000,
+                       period_ticks=250_000, controller=ctl)
+        assert res.x is not None
+        return res.x[:, 0, 3:6]
+
+    def ivp_loop() -> np.ndarray:
+        x = np.zeros(2 * nd)
+        out = [x[3:6]]
+        for k in range(n):
+            u = law(k * period, x)
+            sol = solve_ivp(lambda t, y, u=u: A @ y + Bt @ u, (k * period, (k + 1) * period), x,
+                            rtol=1e-8, atol=1e-12)
+            x = sol.y[:, -1]
+            out.append(x[3:6])
+        return np.array(out)
+
+    sys_io = control.nlsys(lambda t, x, u, params: A @ x + Bt @ u, None, inputs=3,
+                           outputs=2 * nd, states=2 * nd)
+
+    def ioresp_loop() -> np.ndarray:
+        x = np.zeros(2 * nd)
+        out = [x[3:6]]
+        for k in range(n):
+            u = law(k * period, x)
+            T = np.array([k * period, (k + 1) * period])
+            r = control.input_output_response(sys_io, T, np.tile(u[:, None], (1, 2)), X0=x,
+                                              solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-12})
+            x = r.states[:, -1]
+            out.append(x[3:6])
+        return np.array(out)
+
+    print(f"\n== baselines: same 40-state plant, 4 Hz sampled PD, no actuator logic, "
+          f"{duration:g} s ==")
+    print(f"{'method':36s} {'wall [s]':>9s} {'x real time':>12s} {'ours faster':>12s} "
+          f"{'max |d att| [rad]':>18s}")
+    w0, ref = _best(ours, 3)
+    print(f"{'flexctl simulate(Exact)':36s} {w0:9.3f} {duration / w0:12.0f} {1.0:12.1f} "
+          f"{0.0:18.1e}")
+    for name, fn in (("solve_ivp loop (RK45, rtol 1e-8)", ivp_loop),
+                     ("control.input_output_response loop", ioresp_loop)):
+        w, got = _best(fn, 1)
+        d = float(np.max(np.abs(np.asarray(got) - np.asarray(ref))))
+        print(f"{name:36s} {w:9.3f} {duration / w:12.0f} {w / w0:12.1f} {d:18.1e}")
+
+
+def memory_section() -> None:
+    sc = Scenario()
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact())
+    df = tel.frame()
+    print("\n== telemetry, 2500 s at 4 Hz ==")
+    print(f"{len(df)} rows x {len(df.columns)} columns; arrays {tel.data.nbytes / 1e6:.1f} MB, "
+          f"DataFrame {df.memory_usage(deep=True).sum() / 1e6:.1f} MB (limit 50 MB)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="shorter runs (250 s, batch of 20)")
+    args = ap.parse_args()
+    dur = 250.0 if args.quick else 2500.0
+    closed_loop_section(dur, repeat=1 if args.quick else 2)
+    batch_section(dur, 20 if args.quick else 100)
+    baseline_section(250.0 if args.quick else 2500.0)
+    memory_section()
+
+
+if __name__ == "__main__":
+    main()
