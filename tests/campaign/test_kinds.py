@@ -110,5 +110,8 @@ def test_every_kind_declares_consistent_metadata() -> None:
         assert kind.name == name
         assert len({m.name for m in kind.metrics}) == len(kind.metrics)
         assert all(m.better in ("higher", "lower") for m in kind.metrics)
-        out = kind.run_one(run_seed(0, 0), dict(kind.base_defaults))
+        cfg = dict(kind.base_defaults)
+        if "duration_s" in cfg:
+            cfg["duration_s"] = 20.0  # keep the ETS-VI run short
+        out = kind.run_one(run_seed(0, 0), cfg)
         assert set(out.metrics) == {m.name for m in kind.metrics}

@@ -174,12 +174,12 @@ def test_digest_changes_with_runs_but_not_requirements(new_doc: Doc) -> None:
     assert parse_spec(doc).digest() == spec.digest()
 
 
-@pytest.mark.parametrize("name", sorted(k for k, v in EXAMPLES.items() if v is not None))
+@pytest.mark.parametrize("name", EXAMPLES)
 def test_examples_are_valid_specs(name: str) -> None:
     spec = parse_spec_text(example_text(name))
     assert spec.runs >= 1
 
 
-def test_unavailable_example_is_a_clear_error() -> None:
-    with pytest.raises(ParameterError, match="not available yet"):
-        example_text("ets6-lqg")
+def test_unknown_example_is_a_clear_error() -> None:
+    with pytest.raises(ParameterError, match="balloon-sweep"):
+        example_text("ets6-fast")

@@ -297,6 +297,14 @@ class ReplayResult:
         One line per differing column.
     stored, replayed : dict
         The run's row as stored and as replayed (column -> value).
+    replayed_in : {"alone", "chunk"}
+        ``"alone"``: the run was re-run by itself (kinds whose batch engine is batch-size
+        invariant). ``"chunk"``: the kind's batch engine rounds differently with the batch size,
+        so the run was re-run in its own chunk (the same batch as in the campaign) for the
+        bit-for-bit check, and also alone for ``alone_max_abs_diff``.
+    alone_max_abs_diff : float
+        Largest absolute difference between the stored float metrics and the run re-run alone
+        (0.0 when ``replayed_in == "alone"`` and identical).
     """
 
     run_id: int
@@ -304,6 +312,8 @@ class ReplayResult:
     differences: tuple[str, ...]
     stored: dict[str, Any]
     replayed: dict[str, Any]
+    replayed_in: str
+    alone_max_abs_diff: float
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -354,10 +364,34 @@ def replay_run(directory: str | Path, run_id: int) -> ReplayResult:
     ids = table.column("run_id").to_pylist()
     stored = {c: table.column(c)[ids.index(run_id)].as_py() for c in table.column_names}
 
-    plan = plan_runs(spec, run_ids=[run_id])
     kind = spec.kind_entry
-    out = kind.run_one(run_seed(spec.seed, run_id), plan.config(run_id))
-    data = _collect(k, [run_id], [out], spec.metrics, spec.series.channels, spec.series.every)
+    if kind.batch_invariant:
+        plan = plan_runs(spec, run_ids=[run_id])
+        out = kind.run_one(run_seed(spec.seed, run_id), plan.config(run_id))
+        data = _collect(k, [run_id], [out], spec.metrics, spec.series.channels, spec.series.every)
+        where = "alone"
+    else:
+        ids = list(range(k * spec.chunk_size, min((k + 1) * spec.chunk_size, spec.runs)))
+        plan = plan_runs(spec, run_ids=ids)
+        full = execute_chunk(
+            spec.kind,
+            spec.seed,
+            k,
+            ids,
+            [plan.config(i) for i in ids],
+            spec.metrics,
+            spec.series.channels,
+            spec.series.every,
+        )
+        j = ids.index(run_id)
+        data = ChunkData(
+            k,
+            (run_id,),
+            {m: [v[j]] for m, v in full.metrics.items()},
+            None if full.t is None else [full.t[j]],
+            None if full.series is None else [full.series[j]],
+        )
+        where = "chunk"
     runs, series = chunk_tables(spec, plan, data)
     replayed = {c: runs.column(c)[0].as_py() for c in runs.column_names}
     diffs = []
@@ -372,4 +406,14 @@ def replay_run(directory: str | Path, run_id: int) -> ReplayResult:
         for c in rt.columns:
             if c not in st.columns or not _same_array(st[c].to_numpy(), rt[c].to_numpy()):
                 diffs.append(f"series {c}: differs")
-    return ReplayResult(run_id, not diffs, tuple(diffs), stored, replayed)
+    if where == "alone":
+        alone = data.metrics
+    else:
+        out = kind.run_one(run_seed(spec.seed, run_id), plan.config(run_id))
+        alone = {m: [out.metrics[m]] for m in spec.metrics}
+    dev = 0.0
+    for m in spec.metrics:
+        a, b = stored[f"m.{m}"], alone[m][0]
+        if isinstance(a, float):
+            dev = max(dev, abs(a - float(b)))
+    return ReplayResult(run_id, not diffs, tuple(diffs), stored, replayed, where, dev)

@@ -132,6 +132,11 @@ class Kind:
         called for every run before any run starts.
     run_one, run_chunk : callable
         See the module docstring.
+    batch_invariant : bool
+        True if ``run_chunk`` returns, bit for bit, what ``run_one`` returns for each run alone.
+        False for kinds whose batch engine rounds differently with the batch size (BLAS kernels
+        chosen by array shape): their runs replay bit-identically within their chunk, and alone
+        to rounding (see :func:`flexctl.campaign.execution.replay_run`).
     """
 
     name: str
@@ -144,6 +149,7 @@ class Kind:
     check_config: Callable[[Config], None]
     run_one: RunOne
     run_chunk: RunChunk
+    batch_invariant: bool = True
 
     def parameter(self, name: str) -> ParamInfo | None:
         """Return the parameter called ``name`` (None if the kind has no such parameter)."""
@@ -367,8 +373,196 @@ _BALLOON_LINEAR = Kind(
 )
 
 
+# -------------------------------------------------------------------------------------------------
+# ETS-VI closed loop (flexctl.ets6)
+# -------------------------------------------------------------------------------------------------
+
+_ETS6_BASE: tuple[tuple[str, Any], ...] = (
+    ("mode", "pd"),
+    ("integrator", "exact"),
+    ("duration_s", 2500.0),
+    ("thruster_force_sigma", 0.10),
+    ("sensor_noise", True),
+    ("paddle_angle", math.pi),
+    ("initial_roll", 0.0),
+    ("initial_pitch", 0.0),
+    ("initial_yaw", 0.0),
+    ("settle_s", 150.0),
+)
+
+_ETS6_PARAMS: tuple[ParamInfo, ...] = (
+    ParamInfo("thruster_force_sigma", "1", "relative 1-sigma of each thruster's force"),
+    ParamInfo("paddle_angle", "rad", "paddle angle gamma at t = 0"),
+    ParamInfo("initial_roll", "rad", "initial roll attitude"),
+    ParamInfo("initial_pitch", "rad", "initial pitch attitude"),
+    ParamInfo("initial_yaw", "rad", "initial yaw attitude"),
+)
+
+_AXES = ("roll", "pitch", "yaw")
+
+_ETS6_METRICS: tuple[MetricInfo, ...] = (
+    *(
+        MetricInfo(
+            f"{a}_error_settled_max",
+            "deg",
+            "lower",
+            f"max |{a} - command| outside the first settle_s after each command change",
+        )
+        for a in _AXES
+    ),
+    *(MetricInfo(f"{a}_error_rms", "deg", "lower", f"RMS of {a} - command") for a in _AXES),
+    *(
+        MetricInfo(f"{a}_overshoot", "1", "lower", f"overshoot of {a} after the first step")
+        for a in _AXES
+    ),
+    MetricInfo(
+        "pointing_stability",
+        "deg/s",
+        "lower",
+        "max |body rate| outside the first settle_s after each command change (all axes)",
+    ),
+    MetricInfo("thruster_on_time", "s", "lower", "total thruster on-time (fuel)"),
+    MetricInfo("max_wheel_speed", "rpm", "lower", "peak reaction-wheel speed"),
+    MetricInfo("bounded", "bool", "higher", "|attitude error| < 1 deg throughout the run"),
+)
+
+_ETS6_CHANNELS: tuple[tuple[str, str], ...] = (
+    *((f"{a}_error", "deg") for a in _AXES),
+    *((f"{a}_rate", "deg/s") for a in _AXES),
+)
+
+
+def _ets6_nominal(base: Config) -> dict[str, float]:
+    return {p.name: float(base[p.name]) for p in _ETS6_PARAMS}
+
+
+def _ets6_scenario(config: Config) -> Any:
+    from flexctl.ets6.scenario import Scenario, default_schedule
+
+    duration = float(config["duration_s"])
+    return Scenario(
+        duration_s=duration,
+        commands=default_schedule(duration),
+        thruster_force_dispersion=float(config["thruster_force_sigma"]),
+        sensor_noise=bool(config["sensor_noise"]),
+        paddle_angle_deg=math.degrees(float(config["paddle_angle"])),
+        initial_attitude_deg=(
+            math.degrees(float(config["initial_roll"])),
+            math.degrees(float(config["initial_pitch"])),
+            math.degrees(float(config["initial_yaw"])),
+        ),
+    )
+
+
+def _ets6_check(config: Config) -> None:
+    from flexctl.ets6.closed_loop import INTEGRATORS
+    from flexctl.ets6.modes import MODES
+
+    one_of("base.mode", config["mode"], sorted(MODES))
+    one_of("base.integrator", config["integrator"], INTEGRATORS)
+    positive("base.settle_s", config["settle_s"])
+    if not isinstance(config["sensor_noise"], bool):
+        raise ParameterError("base.sensor_noise", config["sensor_noise"], "must be true or false")
+    _ets6_scenario(config)
+
+
+def _sim_seed(seed: np.random.SeedSequence) -> int:
+    """A 64-bit integer seed for the simulator, derived from the run's seed sequence."""
+    return int.from_bytes(seed.generate_state(2, np.uint32).tobytes(), "little")
+
+
+def _ets6_metrics(tel: Any, run: int, settle_s: float) -> tuple[dict[str, float | bool], Any]:
+    cols = {c: i for i, c in enumerate(tel.columns)}
+    d = tel.data[:, run, :]
+    t = d[:, cols["t_s"]]
+    att = d[:, [cols[f"{a}_deg"] for a in _AXES]]
+    cmd = d[:, [cols[f"{a}_cmd_deg"] for a in _AXES]]
+    rate = d[:, [cols[f"{a}_rate_deg_s"] for a in _AXES]]
+    err = att - cmd
+    changes = t[1:][np.any(np.diff(cmd, axis=0) != 0.0, axis=1)]
+    settled = np.ones(t.size, dtype=bool)
+    for tc in np.concatenate([[0.0], changes]):
+        settled &= ~((t >= tc) & (t < tc + settle_s))
+    first_change = changes[0] if changes.size else t[-1] + 1.0
+    first = t < first_change
+    m: dict[str, float | bool] = {}
+    for j, a in enumerate(_AXES):
+        m[f"{a}_error_settled_max"] = (
+            float(np.max(np.abs(err[settled, j]))) if settled.any() else 0.0
+        )
+        m[f"{a}_error_rms"] = float(np.sqrt(np.mean(err[:, j] ** 2)))
+        step = cmd[0, j]
+        m[f"{a}_overshoot"] = (
+            float(max(0.0, np.max(att[first, j] / step) - 1.0)) if step != 0.0 else 0.0
+        )
+    m["pointing_stability"] = float(np.max(np.abs(rate[settled]))) if settled.any() else 0.0
+    counts = d[:-1, [cols[f"thruster_counts_{i}"] for i in range(1, 7)]]
+    m["thruster_on_time"] = float(np.round(counts).sum() * 1e-3)
+    speeds = d[:, [cols[f"wheel_speed_rpm_{i}"] for i in range(1, 5)]]
+    m["max_wheel_speed"] = float(np.max(np.abs(speeds)))
+    m["bounded"] = bool(np.all(np.isfinite(err)) and np.max(np.abs(err)) < 1.0)
+    series = {f"{a}_error": err[:, j].copy() for j, a in enumerate(_AXES)}
+    series.update({f"{a}_rate": rate[:, j].copy() for j, a in enumerate(_AXES)})
+    return m, (t.copy(), series)
+
+
+def ets6_chunk(
+    run_ids: Sequence[int],
+    seeds: Sequence[np.random.SeedSequence],
+    configs: Sequence[Config],
+) -> list[RunOutput]:
+    """ETS-VI closed-loop runs: runs with the same configuration go through one batch.
+
+    Each distinct configuration (everything but the seed) builds one
+    :func:`flexctl.ets6.make_setup` and one :func:`flexctl.ets6.run_closed_loop` call with the
+    runs' seeds as its batch axis; the thruster-force dispersion and the sensor noise of each run
+    are drawn by the simulator from the run's own seed.
+    """
+    import json
+
+    from flexctl.ets6 import make_controller, make_integrator, make_setup, run_closed_loop
+
+    groups: dict[str, list[int]] = {}
+    for k, cfg in enumerate(configs):
+        groups.setdefault(json.dumps(dict(cfg), sort_keys=True), []).append(k)
+    out: list[RunOutput | None] = [None] * len(configs)
+    for members in groups.values():
+        cfg = configs[members[0]]
+        scenario = _ets6_scenario(cfg)
+        setup = make_setup(scenario)
+        ctl = make_controller(str(cfg["mode"]), setup)
+        integ = make_integrator(str(cfg["integrator"]), scenario)
+        tel = run_closed_loop(setup, ctl, integ, seeds=[_sim_seed(seeds[k]) for k in members])
+        for j, k in enumerate(members):
+            metrics, (t, series) = _ets6_metrics(tel, j, float(cfg["settle_s"]))
+            out[k] = RunOutput(metrics=metrics, t=t, series=series)
+        del tel
+    return [o for o in out if o is not None]
+
+
+def ets6_run(seed: np.random.SeedSequence, config: Config) -> RunOutput:
+    """One ETS-VI closed-loop run alone (a batch of one)."""
+    return ets6_chunk([0], [seed], [config])[0]
+
+
+_ETS6 = Kind(
+    name="ets6",
+    description="ETS-VI closed-loop simulation (any control mode of flexctl.ets6.modes.MODES)",
+    base_defaults=_ETS6_BASE,
+    parameters=_ETS6_PARAMS,
+    metrics=_ETS6_METRICS,
+    channels=_ETS6_CHANNELS,
+    nominal=_ets6_nominal,
+    check_config=_ets6_check,
+    run_one=ets6_run,
+    run_chunk=ets6_chunk,
+    batch_invariant=False,
+)
+
+
 KINDS: dict[str, Kind] = {
     _BALLOON_LINEAR.name: _BALLOON_LINEAR,
+    _ETS6.name: _ETS6,
 }
 
 

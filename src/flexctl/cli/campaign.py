@@ -61,11 +61,18 @@ def _replay(args: argparse.Namespace) -> int:
                 "run_id": res.run_id,
                 "identical": res.identical,
                 "differences": list(res.differences),
+                "replayed_in": res.replayed_in,
+                "alone_max_abs_diff": res.alone_max_abs_diff,
                 "replayed": res.replayed,
             }
         )
+    elif res.identical and res.replayed_in == "alone":
+        print(f"run {res.run_id}: replayed alone, bit-identical to the stored row")
     elif res.identical:
-        print(f"run {res.run_id}: replay is bit-identical to the stored row")
+        print(
+            f"run {res.run_id}: replayed in its chunk (same batch), bit-identical to the stored "
+            f"row; alone, metrics differ by at most {res.alone_max_abs_diff:.3g} (batch rounding)"
+        )
     else:
         print(f"run {res.run_id}: replay DIFFERS from the stored row:")
         for line in res.differences:
@@ -106,7 +113,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmds.required = True
 
     p = cmds.add_parser("example", help="print a ready-to-run campaign spec")
-    p.add_argument("name", choices=sorted(EXAMPLES), help="which example")
+    p.add_argument("name", choices=EXAMPLES, help="which example")
     add_common_flags(p)
     p.set_defaults(handler=_example)
 
