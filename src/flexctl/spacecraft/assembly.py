@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,8 @@ from flexctl.errors import ParameterError
 from flexctl.spacecraft.description import SpacecraftDescription
 
 __all__ = [
+    "SecondOrderModel",
+    "system_matrix",
     "HybridModel",
     "RotationalModel",
     "skew",
@@ -175,8 +178,51 @@ def _modal_dof_names(desc: SpacecraftDescription) -> list[str]:
     return names
 
 
+def system_matrix(M: Array, D: Array, K: Array) -> Array:
+    """A = [[0, U], [-M^-1 K, -M^-1 D]] (46), shape (2n, 2n)."""
+    n = M.shape[0]
+    mk = np.linalg.solve(M, np.hstack([K, D]))
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
+
+
+class SecondOrderModel:
+    """Behaviour shared by the second-order models ``M q'' + D q' + K q = B u``.
+
+    Subclasses (frozen dataclasses) hold ``M``, ``D``, ``K`` and set ``N_RIGID``, the number of
+    leading rigid-body coordinates (no stiffness, no damping).
+    """
+
+    N_RIGID: ClassVar[int] = 3
+    M: Array
+    D: Array
+    K: Array
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalized coordinates."""
+        return int(self.M.shape[0])
+
+    @property
+    def n_rigid(self) -> int:
+        """Number of leading rigid-body coordinates."""
+        return self.N_RIGID
+
+    @property
+    def A(self) -> Array:
+        """System matrix [[0, U], [-M^-1 K, -M^-1 D]] (46), shape (2n, 2n)."""
+        return system_matrix(self.M, self.D, self.K)
+
+    def translation_map(self) -> Array:
+        """Body translation from the rigid coordinates: none by default, zeros (3, n_rigid)."""
+        return np.zeros((3, self.N_RIGID))
+
+    def rotation_map(self) -> Array:
+        """Body rotation from the rigid coordinates: identity (3, 3) by default."""
+        return np.eye(3)
+
+
 @dataclass(frozen=True)
-class HybridModel:
+class HybridModel(SecondOrderModel):
     """Full hybrid-coordinate model at one appendage angle (41)-(46).
 
     Attributes
@@ -214,16 +260,7 @@ class HybridModel:
     K: Array
     B_ft: Array
     dof_names: tuple[str, ...]
-
-    @property
-    def n_dof(self) -> int:
-        """Number of generalized coordinates."""
-        return int(self.M.shape[0])
-
-    @property
-    def n_rigid(self) -> int:
-        """Number of rigid-body coordinates (6: x and theta)."""
-        return 6
+    N_RIGID: ClassVar[int] = 6
 
     @property
     def B_force(self) -> Array:
@@ -239,13 +276,6 @@ class HybridModel:
     def G_matrix(self) -> Array:
         """Alias of :attr:`B_ft`: G = G_matrix @ [F; T] (45)."""
         return self.B_ft
-
-    @property
-    def A(self) -> Array:
-        """System matrix A = [[0, U], [-M^-1 K, -M^-1 D]] (46), shape (2n, 2n)."""
-        n = self.n_dof
-        mk = np.linalg.solve(self.M, np.hstack([self.K, self.D]))
-        return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
 
     @property
     def B_state(self) -> Array:
@@ -316,7 +346,7 @@ def assemble(
 
 
 @dataclass(frozen=True)
-class RotationalModel:
+class RotationalModel(SecondOrderModel):
     """17-DOF rotational model (47)-(51): ``z* = [theta; eta^1; eta^2]``, translation dropped.
 
     Attributes as :class:`HybridModel` (``B_t`` maps the body torque T [N m]).
@@ -331,31 +361,6 @@ class RotationalModel:
     K: Array
     B_t: Array
     dof_names: tuple[str, ...]
-
-    @property
-    def n_dof(self) -> int:
-        """Number of generalized coordinates."""
-        return int(self.M.shape[0])
-
-    @property
-    def n_rigid(self) -> int:
-        """Number of rigid-body coordinates (3: theta)."""
-        return 3
-
-    @property
-    def A(self) -> Array:
-        """System matrix (51)."""
-        n = self.n_dof
-        mk = np.linalg.solve(self.M, np.hstack([self.K, self.D]))
-        return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
-
-    def translation_map(self) -> Array:
-        """No translation in this model: zeros (3, 3)."""
-        return np.zeros((3, 3))
-
-    def rotation_map(self) -> Array:
-        """theta = rigid coordinates, identity (3, 3)."""
-        return np.eye(3)
 
 
 def rotational_model(

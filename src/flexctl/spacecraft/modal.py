@@ -41,14 +41,13 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from flexctl.errors import ParameterError
-from flexctl.spacecraft.assembly import HybridModel, RotationalModel
+from flexctl.spacecraft.assembly import HybridModel, RotationalModel, SecondOrderModel
 from flexctl.spacecraft.description import SpacecraftDescription
 from flexctl.spacecraft.paddle_frame import PaddleFrameModel, ReducedModel
 
@@ -70,26 +69,6 @@ Array = NDArray[np.float64]
 COUPLING_THRESHOLD = 1e-3
 AXES_TRANSLATION = ("x", "y", "z")
 AXES_ROTATION = ("roll", "pitch", "yaw")
-
-
-class SecondOrder(Protocol):
-    """What :func:`modal_table` needs from a model."""
-
-    @property
-    def M(self) -> Array: ...
-
-    @property
-    def D(self) -> Array: ...
-
-    @property
-    def K(self) -> Array: ...
-
-    @property
-    def n_rigid(self) -> int: ...
-
-    def translation_map(self) -> Array: ...
-
-    def rotation_map(self) -> Array: ...
 
 
 @dataclass(frozen=True)
@@ -240,15 +219,15 @@ def _rigid_classes(r_shapes: Array, tmap: Array, rmap: Array) -> tuple[list[int]
     return order, names
 
 
-def modal_table(model: SecondOrder, *, labelling: Labelling | None = None) -> ModalTable:
+def modal_table(model: SecondOrderModel, *, labelling: Labelling | None = None) -> ModalTable:
     """System modes of a second-order model (full, rotational, paddle-frame or reduced).
 
     Parameters
     ----------
     model
         :class:`~flexctl.spacecraft.assembly.HybridModel`, ``RotationalModel``,
-        ``PaddleFrameModel`` or ``ReducedModel`` (anything with M, D, K, ``n_rigid``,
-        ``translation_map()``, ``rotation_map()``).
+        ``PaddleFrameModel`` or ``ReducedModel`` (any
+        :class:`~flexctl.spacecraft.assembly.SecondOrderModel`).
     labelling : Labelling, optional
         Naming basis; default :func:`labelling_for` the model.
     """

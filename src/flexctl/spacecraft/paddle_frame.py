@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from flexctl import _validate as v
 from flexctl.errors import ParameterError
-from flexctl.spacecraft.assembly import skew
+from flexctl.spacecraft.assembly import SecondOrderModel, skew
 from flexctl.spacecraft.description import PaddleFrameParams, SpacecraftDescription
 
 __all__ = [
@@ -83,8 +83,11 @@ def gamma_matrix(n_modes: int) -> Array:
 
 
 @dataclass(frozen=True)
-class PaddleFrameModel:
+class PaddleFrameModel(SecondOrderModel):
     """17-DOF paddle-frame model ``M z-bar'' + D z-bar' + K z-bar = [C1 T; 0; 0]`` (70)-(76).
+
+    Independent of gamma; its attitude theta-bar is in south-paddle-frame components
+    (``rotation_map`` is the identity).
 
     Attributes
     ----------
@@ -119,24 +122,6 @@ class PaddleFrameModel:
     def n_modes(self) -> int:
         """Cantilever modes per paddle."""
         return int(self.omega.size)
-
-    @property
-    def n_dof(self) -> int:
-        """3 + 2 n."""
-        return int(self.M.shape[0])
-
-    @property
-    def n_rigid(self) -> int:
-        """3 (theta-bar)."""
-        return 3
-
-    def translation_map(self) -> Array:
-        """No translation: zeros (3, 3)."""
-        return np.zeros((3, 3))
-
-    def rotation_map(self) -> Array:
-        """theta-bar itself (paddle-frame components, gamma-independent): identity (3, 3)."""
-        return np.eye(3)
 
     def split_matrix(self) -> Array:
         """Orthogonal T with ``psi = T z-bar = [theta-bar; psi_sym (n); psi_anti (n)]``.
@@ -219,7 +204,7 @@ def paddle_frame_model(desc: SpacecraftDescription, *, idealised: bool = True) -
 
 
 @dataclass(frozen=True)
-class ReducedModel:
+class ReducedModel(SecondOrderModel):
     """Reduced attitude model (85)-(89): ``[theta-bar; psi_anti]``, 3 + n DOF.
 
     ``M-hat = [[I-bar, sqrt2 delta-hat], [sqrt2 delta-hat^T, U]]``,
@@ -238,27 +223,6 @@ class ReducedModel:
     B_t: Array
     mode_names: tuple[str, ...]
     dof_names: tuple[str, ...]
-
-    @property
-    def n_dof(self) -> int:
-        """3 + n."""
-        return int(self.M.shape[0])
-
-    @property
-    def n_rigid(self) -> int:
-        """3 (theta-bar)."""
-        return 3
-
-    @property
-    def A(self) -> Array:
-        """System matrix [[0, U], [-M^-1 K, -M^-1 D]]."""
-        n = self.n_dof
-        mk = np.linalg.solve(self.M, np.hstack([self.K, self.D]))
-        return np.block([[np.zeros((n, n)), np.eye(n)], [-mk[:, :n], -mk[:, n:]]])
-
-    def translation_map(self) -> Array:
-        """No translation: zeros (3, 3)."""
-        return np.zeros((3, 3))
 
     def rotation_map(self) -> Array:
         """Body attitude from theta-bar: C1^T (3, 3)."""
