@@ -15,7 +15,13 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-from flexctl.spacecraft import assemble, ets6_description, mass_matrix, modal_table
+from flexctl.spacecraft import (
+    assemble,
+    ets6_description,
+    mass_matrix,
+    mass_matrix_function,
+    modal_table,
+)
 from flexctl.spacecraft.modal import modal_arrays
 
 
@@ -56,6 +62,8 @@ def main() -> None:
 
     t_asm = _best(lambda: assemble(desc, g))
     t_m = _best(lambda: mass_matrix(desc, g))
+    mfun = mass_matrix_function(desc)
+    t_mf = _best(lambda: mfun(g), number=200)
     t_ours = _best(lambda: ours(desc, g))
     t_base = _best(lambda: baseline_table(desc, g))
     s = assemble(desc, g)
@@ -63,7 +71,8 @@ def main() -> None:
     t_kern = _best(lambda: modal_arrays(s.M, s.D, s.K, 6), number=50)
     t_eig = _best(lambda: sla.eig(a), number=50)
     print(f"{'task':<44} {'ours':>10} {'baseline':>10} {'ratio':>7}")
-    print(f"{'mass_matrix(desc, gamma)':<44} {t_m * 1e6:8.1f}us {'':>10} {'':>7}")
+    print(f"{'M(gamma): mass_matrix_function vs mass_matrix':<44} {t_mf * 1e6:8.1f}us "
+          f"{t_m * 1e6:8.1f}us {t_m / t_mf:6.1f}x")
     print(f"{'assemble(desc, gamma)':<44} {t_asm * 1e6:8.1f}us {'':>10} {'':>7}")
     print(f"{'eigen kernel: structured eigh vs eig(A) 40x40':<44} {t_kern * 1e6:8.1f}us "
           f"{t_eig * 1e6:8.1f}us {t_eig / t_kern:6.2f}x")

@@ -174,3 +174,47 @@ def test_pacc_map_matches_equation_107(ets6, rng):
         a = acc.sensitive_axis @ (c @ zdd[:3] + c @ np.cross(zdd[3:6], lever)
                                   + acc.mode_shape @ eta)
         assert h[n] @ zdd == pytest.approx(a, rel=1e-12, abs=1e-12)
+
+
+def test_mass_matrix_function_is_exact(ets6, rng):
+    from flexctl.spacecraft import mass_matrix_function
+
+    fn = mass_matrix_function(ets6)
+    for g in rng.uniform(-10.0, 10.0, size=40):
+        ref = mass_matrix(ets6, float(g))
+        np.testing.assert_allclose(fn(float(g)), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_mass_matrix_derivative_second_order_convergence(ets6):
+    from flexctl.spacecraft import mass_matrix_function
+
+    fn = mass_matrix_function(ets6)
+    g = 0.8
+    exact = fn.derivative(g)
+    errs = []
+    for h in (1e-2, 5e-3):
+        fd = (mass_matrix(ets6, g + h) - mass_matrix(ets6, g - h)) / (2 * h)
+        errs.append(np.abs(fd - exact).max())
+    # central differences: error ~ h^2 -> ratio ~ 4
+    assert errs[0] / errs[1] == pytest.approx(4.0, rel=0.05)
+
+
+def test_inertia_table_with_several_angles(preset_data):
+    from flexctl.spacecraft import mass_matrix_function, total_inertia
+
+    base = parse_description(preset_data)
+    i90 = inertia_from_parts(base, math.pi / 2) + 10.0 * np.eye(3)
+    i180 = inertia_from_parts(base, math.pi) - 10.0 * np.eye(3)
+    preset_data["system"]["inertia_table"] = {"angles_deg": [90.0, 180.0],
+                                              "inertia": [i90.tolist(), i180.tolist()]}
+    d = parse_description(preset_data)
+    np.testing.assert_allclose(total_inertia(d, math.pi / 2), i90, atol=1e-9)
+    np.testing.assert_allclose(total_inertia(d, math.pi), i180, atol=1e-9)
+    # halfway between the tabulated angles the correction is the mean (0), and it is periodic
+    mid = total_inertia(d, math.radians(135.0)) - inertia_from_parts(d, math.radians(135.0))
+    np.testing.assert_allclose(mid, 0.0, atol=1e-9)
+    far = total_inertia(d, math.radians(315.0)) - inertia_from_parts(d, math.radians(315.0))
+    np.testing.assert_allclose(far, 0.0, atol=1e-9)  # 180 -> 450: midpoint 315
+    fn = mass_matrix_function(d)
+    for g in (0.1, 1.7, 3.0, 5.5):
+        np.testing.assert_allclose(fn(g), mass_matrix(d, g), atol=1e-8)

@@ -16,6 +16,8 @@ Public API (see docs/spacecraft.md)::
     sys.C                                # direction-cosine matrices C^i(gamma)
     sys.pacc_map()                       # (6, 20): PACC outputs a = H @ z'' (107) [m/s^2]
     mass_matrix(desc, gamma_rad)         # M(gamma) only, cheap (time-varying gamma)
+    Mfun = mass_matrix_function(desc)    # precomputed exact M(gamma) = sum b_k(gamma) M_k:
+    Mfun(gamma_rad), Mfun.derivative(gamma_rad)   # microseconds per call; dM/dgamma
     pacc_acceleration_map(desc, gamma_rad)
 
     rotational_model(desc, gamma_rad)    # 17-DOF model (47)-(51)
@@ -37,12 +39,15 @@ from __future__ import annotations
 
 from flexctl.spacecraft.assembly import (
     HybridModel,
+    MassMatrixFunction,
     RotationalModel,
+    SecondOrderModel,
     assemble,
     couplings,
     dcms,
     inertia_from_parts,
     mass_matrix,
+    mass_matrix_function,
     pacc_acceleration_map,
     rotational_model,
     skew,
@@ -81,6 +86,9 @@ __all__ = [
     "dcms",
     "inertia_from_parts",
     "mass_matrix",
+    "MassMatrixFunction",
+    "mass_matrix_function",
+    "SecondOrderModel",
     "pacc_acceleration_map",
     "rotational_model",
     "skew",

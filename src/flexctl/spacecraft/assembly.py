@@ -29,6 +29,8 @@ __all__ = [
     "total_inertia",
     "couplings",
     "mass_matrix",
+    "MassMatrixFunction",
+    "mass_matrix_function",
     "assemble",
     "rotational_model",
     "pacc_acceleration_map",
@@ -156,6 +158,71 @@ def mass_matrix(
     eps, delta = couplings(desc, g)
     inertia = total_inertia(desc, g, use_inertia_table=use_inertia_table)
     return _fill_mass(desc.total_mass, inertia, eps, delta, translation=True)
+
+
+def _trig_basis(gamma_rad: float) -> Array:
+    g = gamma_rad
+    return np.array([1.0, math.cos(g), math.sin(g), math.cos(2 * g), math.sin(2 * g)])
+
+
+def _trig_basis_derivative(gamma_rad: float) -> Array:
+    g = gamma_rad
+    return np.array([0.0, -math.sin(g), math.cos(g), -2 * math.sin(2 * g), 2 * math.cos(2 * g)])
+
+
+@dataclass(frozen=True)
+class MassMatrixFunction:
+    """Fast, exact M(gamma) for a simulator with a time-varying paddle angle.
+
+    Every direction-cosine law is linear in (cos gamma, sin gamma), so eps, delta are too and the
+    inertia (18) is quadratic: ``M(gamma) = sum_k b_k(gamma) M_k`` with
+    ``b = (1, cos g, sin g, cos 2g, sin 2g)`` exactly. The five M_k are fitted from five samples
+    of :func:`mass_matrix` and checked at two more angles. A tabulated inertia with more than one
+    angle is added at call time (its interpolation is not trigonometric).
+
+    Attributes
+    ----------
+    coefficients : ndarray (5, n, n)
+        M_k.
+    """
+
+    description: SpacecraftDescription
+    coefficients: Array
+    use_inertia_table: bool
+
+    def __call__(self, gamma_rad: float) -> Array:
+        """M(gamma) [SI units of z], shape (n, n)."""
+        g = float(gamma_rad)
+        m = np.tensordot(_trig_basis(g), self.coefficients, axes=1)
+        tab = self.description.inertia_table
+        if self.use_inertia_table and tab is not None and tab.angles_rad.size > 1:
+            m[3:6, 3:6] += _table_correction(self.description, g)
+        return np.asarray(m)
+
+    def derivative(self, gamma_rad: float) -> Array:
+        """dM/dgamma [per rad], shape (n, n) (trigonometric part; a multi-angle inertia table's
+        piecewise-linear correction is not differentiated)."""
+        return np.asarray(np.tensordot(_trig_basis_derivative(float(gamma_rad)),
+                                       self.coefficients, axes=1))
+
+
+def mass_matrix_function(
+    desc: SpacecraftDescription, *, use_inertia_table: bool = True
+) -> MassMatrixFunction:
+    """Precompute :class:`MassMatrixFunction` (a few microseconds per evaluation afterwards)."""
+    tab = desc.inertia_table
+    const_table = use_inertia_table and (tab is None or tab.angles_rad.size == 1)
+    samples = 2 * math.pi * np.arange(5) / 5
+    basis = np.array([_trig_basis(float(g)) for g in samples])
+    mats = np.array([mass_matrix(desc, float(g), use_inertia_table=const_table) for g in samples])
+    coef = np.linalg.solve(basis, mats.reshape(5, -1)).reshape(mats.shape)
+    fn = MassMatrixFunction(desc, coef, use_inertia_table)
+    for g in (0.3, 2.9):
+        ref = mass_matrix(desc, g, use_inertia_table=use_inertia_table)
+        if np.max(np.abs(fn(g) - ref)) > 1e-9 * np.max(np.abs(ref)):
+            raise ParameterError("mounts.rotation", "", "direction-cosine laws must be linear "
+                                 "in cos/sin of gamma", show_value=False)
+    return fn
 
 
 def _damping_stiffness(desc: SpacecraftDescription, n_rigid: int) -> tuple[Array, Array]:
