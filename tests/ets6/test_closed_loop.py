@@ -240,3 +240,19 @@ def test_pitch_reference_at_orbit_rate() -> None:
     # the satellite turns with the orbit frame: its inertial pitch rate settles at the orbit rate
     late = df["pitch_rate_deg_s"].to_numpy()[-400:]
     assert abs(late.mean() - w_deg) < 0.05 * w_deg
+
+
+def test_dynamics_rate_log_matches_control_rate_log() -> None:
+    sc = Scenario(duration_s=5.0, sensor_noise=False, initial_rate_deg_s=(0.01, 0.0, 0.0))
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    tel = run_closed_loop(setup, ctl, Exact(), dynamics_log=True)
+    fine = tel.fine_frame()
+    assert len(fine) == 2501 and fine["t_s"].iloc[-1] == 5.0
+    assert np.all(np.diff(fine["t_s"].to_numpy()) > 0)
+    coarse = tel.frame()
+    np.testing.assert_allclose(fine["roll_deg"].to_numpy()[::125], coarse["roll_deg"],
+                               rtol=1e-10, atol=1e-14)
+    # splitting the periods into 2 ms pieces does not change the result
+    plain = run_closed_loop(setup, ctl, Exact()).frame()
+    np.testing.assert_allclose(coarse["roll_deg"], plain["roll_deg"], rtol=1e-10, atol=1e-14)

@@ -210,6 +210,7 @@ class _Loop:
         self.tacho_phase = np.zeros((n, 4))
         self.angle_inc = np.zeros((n, 4))
         self.pending_seg: Any = None
+        self.fine_step: int | None = None
         self.u_end = np.zeros((n, N_INPUTS))
         self.filt: Any = None
         self.cstate = controller.initial_state(n)
@@ -306,6 +307,8 @@ class _Loop:
             momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ (
                 setup.wheels.inertia * setup.wheels.distribution.T),
         )
+        if self.fine_step is not None:
+            self.tel.record_fine(t_ticks // self.fine_step, t_s, x)
         L = self.period_ticks
         cols = [THRUST_COLS]
         amp = [self.forces]
@@ -347,6 +350,7 @@ def run_closed_loop(
     *,
     progress: Callable[[int, int], None] | None = None,
     capture_inputs: bool = False,
+    dynamics_log: bool = False,
 ) -> Telemetry:
     """Run the scenario in closed loop and return its telemetry.
 
@@ -363,6 +367,9 @@ def run_closed_loop(
     capture_inputs : bool
         Keep every cycle's plant input (:class:`InputProfile`) in ``Telemetry.inputs``, to
         replay the same actuator sequence open loop (e.g. with another integrator).
+    dynamics_log : bool
+        Also log attitude and rates at the dynamics step (``Telemetry.fine``; 2 ms: 1.25 M rows
+        for 2500 s, 70 MB per run). The period is then propagated step by step.
     """
     sc = setup.scenario
     seeds = [sc.seed] if seeds is None else [int(s) for s in seeds]
@@ -378,11 +385,23 @@ def run_closed_loop(
     x0[:, 3:6] = np.radians(sc.initial_attitude_deg)
     x0[:, nd + 3: nd + 6] = np.radians(sc.initial_rate_deg_s)
     clock = setup.clock
+    sample: int | None = None
+    observer: Callable[[int, FloatArray], None] | None = None
+    if dynamics_log:
+        sample = clock.period_ticks("scenario.dynamics_step_s", sc.dynamics_step_s)
+        per = loop.period_ticks // sample
+        tel.fine = np.zeros((sc.n_cycles * per + 1, len(seeds), 7))
+        step = sample
+
+        def observer(t_ticks: int, x: FloatArray) -> None:
+            tel.record_fine(t_ticks // step, t_ticks * clock.tick_s, x)
+
+        loop.fine_step = sample
     res = simulate(
         setup.plant0.plant, integrator, x0,
         duration_ticks=sc.n_cycles * loop.period_ticks, period_ticks=loop.period_ticks,
         clock=clock, controller=loop, plant_update=loop.plant_update, record=False,
-        progress=progress,
+        progress=progress, sample_ticks=sample, observer=observer,
     )
     loop.cycle(res.state.t_ticks, res.state.x, apply=False)  # final sample and log
     return tel

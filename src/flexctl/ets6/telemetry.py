@@ -28,10 +28,13 @@ from flexctl._validate import one_of
 from flexctl.errors import ParameterError
 from flexctl.sim.profile import InputProfile
 
-__all__ = ["Telemetry", "summary"]
+__all__ = ["Telemetry", "summary", "FINE_COLUMNS"]
 
 _AX = ("roll", "pitch", "yaw")
 _RPM = 30.0 / np.pi
+#: Columns of the dynamics-rate log.
+FINE_COLUMNS = ["t_s", "roll_deg", "pitch_deg", "yaw_deg", "roll_rate_deg_s", "pitch_rate_deg_s",
+                "yaw_rate_deg_s"]
 
 
 def _columns(dof_names: list[str]) -> list[str]:
@@ -61,11 +64,32 @@ class Telemetry:
     columns : list of str
     inputs : list of InputProfile or None
         The plant input of every cycle (when the run was asked to capture them), for replay.
+    fine : ndarray, shape (rows_fine, runs, 7), or None
+        Attitude and rates at the dynamics rate (when asked for): columns :data:`FINE_COLUMNS`.
     """
 
     data: NDArray[np.float64]
     columns: list[str]
     inputs: list[InputProfile] | None = None
+    fine: NDArray[np.float64] | None = None
+
+    def record_fine(self, j: int, t_s: float, x: NDArray[np.float64]) -> None:
+        """Store dynamics-rate sample ``j`` (attitude and rates of states ``x``, (N, 2 n))."""
+        assert self.fine is not None
+        nd = x.shape[1] // 2
+        row = self.fine[j]
+        row[:, 0] = t_s
+        row[:, 1:4] = np.degrees(x[:, 3:6])
+        row[:, 4:7] = np.degrees(x[:, nd + 3: nd + 6])
+
+    def fine_frame(self, run: int = 0) -> pd.DataFrame:
+        """Dynamics-rate attitude and rates of one run as a DataFrame."""
+        if self.fine is None:
+            raise ParameterError("telemetry.fine", None, "was not recorded (dynamics_log=True)",
+                                 show_value=False)
+        if not 0 <= run < self.n_runs:
+            raise ParameterError("run", run, f"must be in [0, {self.n_runs})")
+        return pd.DataFrame(self.fine[:, run, :], columns=FINE_COLUMNS)
 
     @classmethod
     def allocate(cls, rows: int, runs: int, n_dof: int, dt: float,

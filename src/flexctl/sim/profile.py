@@ -116,6 +116,16 @@ class InputProfile:
             np.concatenate([[0.0, float(self.length)], self.start.ravel(), self.stop.ravel()])
         )
 
+    def window(self, a: int, b: int) -> InputProfile:
+        """The input over ``[a, b)`` ticks of this period, as a profile of length ``b - a``."""
+        if not 0 <= a < b <= self.length:
+            raise ParameterError("profile.window", (a, b), f"needs 0 <= a < b <= {self.length}")
+        span = float(b - a)
+        return InputProfile.unchecked(
+            int(b - a), self.u0, self.cols, self.amp,
+            np.clip(self.start - a, 0.0, span), np.clip(self.stop - a, 0.0, span),
+        )
+
     def value_at(self, tick: float) -> NDArray[np.float64]:
         """Input (N, m) held on ``[tick, next edge)``."""
         u = self.u0.copy()

@@ -85,6 +85,8 @@ def simulate(
     state: SimState | None = None,
     record: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    sample_ticks: int | None = None,
+    observer: Callable[[int, FloatArray], None] | None = None,
 ) -> SimResult:
     """Simulate a plant over ``duration_ticks`` in periods of ``period_ticks``.
 
@@ -117,6 +119,14 @@ def simulate(
         Keep the states at every period boundary (default True).
     progress : callable, optional
         ``progress(k_done, k_total)`` after each period.
+    sample_ticks : int, optional
+        With ``observer``: also sample inside each period every ``sample_ticks`` (a divisor of
+        ``period_ticks``, e.g. the 2 ms dynamics step). The period is then propagated piece by
+        piece (:meth:`InputProfile.window`), which is the same map for the exact method and for
+        RK-Gill when the pieces are whole steps.
+    observer : callable, optional
+        ``observer(t_ticks, x)`` at every sample instant inside the periods (not at the period
+        boundaries, which ``record`` keeps), states (N, n).
 
     Returns
     -------
@@ -132,6 +142,10 @@ def simulate(
             "duration_ticks", duration_ticks, f"must be a non-negative multiple of {period_ticks}"
         )
     n_periods = duration_ticks // period_ticks
+    if (observer is None) != (sample_ticks is None):
+        raise ParameterError("sample_ticks/observer", sample_ticks, "give both or neither")
+    if sample_ticks is not None and (sample_ticks < 1 or period_ticks % sample_ticks):
+        raise ParameterError("sample_ticks", sample_ticks, f"must divide {period_ticks}")
     if schedule is not None and len(schedule) < n_periods:
         raise ParameterError("schedule", len(schedule), f"needs at least {n_periods} profiles")
     if state is None:
@@ -163,7 +177,14 @@ def simulate(
                 "profile", (prof.length, prof.n_runs),
                 f"must cover {period_ticks} ticks for {x.shape[0]} runs",
             )
-        x = prop.propagate(x, prof, t)
+        if sample_ticks is None:
+            x = prop.propagate(x, prof, t)
+        else:
+            assert observer is not None
+            for a in range(0, period_ticks, sample_ticks):
+                if a:
+                    observer(t + a, x)
+                x = prop.propagate(x, prof.window(a, a + sample_ticks), t + a)
         t += period_ticks
         if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
             raise ParameterError("simulation", float(t * clock.tick_s), "state became non-finite")
