@@ -109,3 +109,41 @@ def test_rigid_body_motion_at_static_deflection(ets6):
     xd = ss.A @ np.concatenate([z, np.zeros(20)]) + ss.B @ t
     expected = np.concatenate([np.zeros(3), thdd, np.zeros(14)])
     np.testing.assert_allclose(xd[20:], expected, atol=1e-12 * np.max(np.abs(thdd)) * 1e3)
+
+
+def _direct_response(model, k, w):
+    """c^T (M s^2 + D s + K)^-1 b by direct solves, b = c = torque/attitude direction of axis k."""
+    if hasattr(model, "C1"):
+        vec = np.concatenate([model.C1[:, k], np.zeros(model.n_dof - 3)])
+    else:
+        vec = np.zeros(model.n_dof)
+        vec[model.n_rigid - 3 + k] = 1.0
+    return np.array([vec @ np.linalg.solve(model.M * (1j * x) ** 2 + model.D * 1j * x + model.K,
+                                           vec) for x in w])
+
+
+@pytest.mark.parametrize("gdeg", [180.0, 90.0, 33.0])
+@pytest.mark.parametrize("axis", ["roll", "pitch", "yaw"])
+def test_axis_transfer_functions_match_direct_evaluation(ets6, gdeg, axis):
+    from flexctl.spacecraft import axis_transfer_function, reduced_axis_tf
+
+    g = math.radians(gdeg)
+    k = ("roll", "pitch", "yaw").index(axis)
+    w = np.logspace(-2, 2, 120)
+    for model, tf in ((reduced_model(ets6, g), reduced_axis_tf(ets6, axis, gamma_rad=g)),
+                      (rotational_model(ets6, g),
+                       axis_transfer_function(rotational_model(ets6, g), axis))):
+        ref = _direct_response(model, k, w)
+        got = np.array([tf(1j * x) for x in w])
+        np.testing.assert_allclose(got, ref, rtol=1e-7)
+        assert tf.ninputs == 1 and len(tf.den[0][0]) - 1 <= 2 * model.n_dof
+        # rigid double integrator
+        assert np.sum(np.abs(tf.poles()) == 0.0) == 2
+
+
+def test_reduced_roll_channel_at_180_sees_only_in_plane_modes(ets6):
+    """At gamma = 180 deg roll is the paddle normal: only the two in-plane modes couple."""
+    from flexctl.spacecraft import reduced_axis_tf
+
+    tf = reduced_axis_tf(ets6, "roll")
+    assert len(tf.den[0][0]) - 1 == 2 + 2 * 2

@@ -33,6 +33,8 @@ Public API (see docs/spacecraft.md)::
     state_space(model, inputs=("force", "torque", "thrusters", "wheels"), dt=None)
                                          # control.StateSpace, named signals with units;
                                          # dt -> ZOH-discretised
+    reduced_axis_tf(desc, "roll")        # SISO T_roll -> theta_roll of the reduced model
+    axis_transfer_function(model, axis)  # same for any model (pole-zero form, minimal)
 """
 
 from __future__ import annotations
@@ -72,7 +74,12 @@ from flexctl.spacecraft.paddle_frame import (
     paddle_frame_model,
     reduced_model,
 )
-from flexctl.spacecraft.statespace import state_space, state_space_parts
+from flexctl.spacecraft.statespace import (
+    axis_transfer_function,
+    reduced_axis_tf,
+    state_space,
+    state_space_parts,
+)
 
 __all__ = [
     "SpacecraftDescription",
@@ -104,4 +111,6 @@ __all__ = [
     "reduced_model",
     "state_space",
     "state_space_parts",
+    "axis_transfer_function",
+    "reduced_axis_tf",
 ]

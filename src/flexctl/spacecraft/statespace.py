@@ -30,9 +30,18 @@ from numpy.typing import NDArray
 from flexctl import _validate as v
 from flexctl.errors import ParameterError
 from flexctl.spacecraft.assembly import HybridModel, RotationalModel, pacc_acceleration_map
+from flexctl.spacecraft.description import SpacecraftDescription
 from flexctl.spacecraft.paddle_frame import ReducedModel
 
-__all__ = ["INPUT_GROUPS", "StateSpaceParts", "state_space_parts", "state_space", "zoh"]
+__all__ = [
+    "INPUT_GROUPS",
+    "StateSpaceParts",
+    "state_space_parts",
+    "state_space",
+    "zoh",
+    "axis_transfer_function",
+    "reduced_axis_tf",
+]
 
 Array = NDArray[np.float64]
 INPUT_GROUPS = ("force", "torque", "thrusters", "wheels")
@@ -192,3 +201,73 @@ def state_space(
         return control.ss(a, b, p.C, p.D, **kw)
     ad, bd = zoh(a, b, dt)
     return control.ss(ad, bd, p.C, p.D, dt, **kw)
+
+
+def axis_transfer_function(
+    model: HybridModel | RotationalModel | ReducedModel,
+    axis: str,
+    *,
+    cancel_rtol: float = 1e-10,
+) -> control.TransferFunction:
+    """SISO transfer function from the body torque ``T_axis`` [N m] to the attitude ``theta_axis``
+    [rad] (same body axis), in pole-zero form.
+
+    Poles are the eigenvalues of A, zeros the invariant zeros (generalised eigenvalues of the
+    Rosenbrock pencil), the gain the high-frequency Markov parameter ``c^T M^-1 b`` (relative
+    degree 2). Pole-zero pairs closer than ``cancel_rtol`` (relative to the largest pole
+    magnitude) are the modes this channel does not see and are cancelled, which leaves a minimal,
+    well-conditioned realisation (no high-order polynomial arithmetic).
+
+    Parameters
+    ----------
+    model
+        Full, rotational or reduced model.
+    axis : {"roll", "pitch", "yaw"}
+    cancel_rtol : float
+        Relative distance under which a pole and a zero cancel.
+    """
+    ax = _AX.index(v.one_of("axis", axis, list(_AX)))
+    cancel_rtol = v.positive("cancel_rtol", cancel_rtol)
+    p = state_space_parts(model, inputs=("torque",))
+    a, b = p.A, p.B[:, ax : ax + 1]
+    c = p.C[ax : ax + 1]
+    n = a.shape[0]
+    poles = np.linalg.eigvals(a)
+    pencil_a = np.block([[a, b], [c, np.zeros((1, 1))]])
+    pencil_e = np.zeros((n + 1, n + 1))
+    pencil_e[:n, :n] = np.eye(n)
+    zs = sla.eigvals(pencil_a, pencil_e)
+    zeros = zs[np.isfinite(zs)]
+    scale = float(np.max(np.abs(poles)))
+    tol = cancel_rtol * scale
+    keep_p = np.ones(poles.size, dtype=bool)
+    keep_z = np.ones(zeros.size, dtype=bool)
+    for i in np.argsort(np.abs(zeros)):
+        dist = np.where(keep_p, np.abs(poles - zeros[i]), np.inf)
+        j = int(np.argmin(dist))
+        if dist[j] <= tol:
+            keep_p[j] = False
+            keep_z[i] = False
+    gain = float((c @ a @ b)[0, 0])  # c_pos^T M^-1 b: the 1/s^2 coefficient at high frequency
+    pk, zk = poles[keep_p], zeros[keep_z]
+    # exact real arithmetic: conjugate pairs -> real polynomials
+    # roots within tol of the origin are set to exactly 0 (rigid double integrator)
+    pk = np.where(np.abs(pk) <= tol, 0.0, pk)
+    zk = np.where(np.abs(zk) <= tol, 0.0, zk)
+    num = gain * np.real(np.poly(zk)) if zk.size else np.array([gain])
+    den = np.real(np.poly(pk))
+    return control.tf(num, den)
+
+
+def reduced_axis_tf(
+    desc: SpacecraftDescription, axis: str, *, gamma_rad: float | None = None
+) -> control.TransferFunction:
+    """Reduced-model (85)-(89) transfer function T_axis -> theta_axis at gamma [rad].
+
+    ``gamma_rad`` defaults to the description's nominal angle (ETS-VI: 180 deg). See
+    :func:`axis_transfer_function`.
+    """
+    from flexctl.spacecraft.paddle_frame import reduced_model
+
+    g = desc.nominal_angle_rad if gamma_rad is None else v.finite("gamma_rad", gamma_rad)
+    return axis_transfer_function(reduced_model(desc, g), axis)
