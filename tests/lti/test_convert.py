@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 
-import control
 from flexctl.errors import ParameterError
 from flexctl.lti.convert import as_siso, cascade_realisation
 

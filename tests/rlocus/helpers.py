@@ -22,12 +22,11 @@ def max_step_over_scale(data):
     """Largest |r_j(k+1) - r_j(k)| over the local scale of the segment.
 
     Local scale of a root at a sample: distance to the nearest other closed-loop root, open-loop
-    pole or zero, or breakaway point, ignoring points closer than 1e-7 of the problem scale
-    (coincident); segment scale: the larger of the two endpoint scales.
+    pole or zero, ignoring points closer than 1e-7 of the problem scale (coincident: a root on
+    its starting pole, a double root at a breakaway point); segment scale: the larger of the two
+    endpoint scales.
     """
-    feats = np.concatenate(
-        [data.open_loop_poles, data.open_loop_zeros, [p.s for p in data.breakaway_points]]
-    ).astype(complex)
+    feats = np.concatenate([data.open_loop_poles, data.open_loop_zeros]).astype(complex)
     scale = max(float(np.max(np.abs(feats))), 1e-300)
     r = data.roots
     n = r.shape[1]

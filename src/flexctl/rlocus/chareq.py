@@ -72,8 +72,25 @@ class CharEquation(Protocol):
         """Set the structural (gain-independent, exact) roots exactly."""
         ...
 
+    def num_at(self, s: CArr) -> CArr:
+        """``N(s)``."""
+        ...
+
+    def f_df(self, r: CArr, k: FArr) -> tuple[CArr, CArr]:
+        """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1)."""
+        ...
+
 
 def _horner3(c: FArr, s: CArr) -> tuple[CArr, CArr, CArr]:
+    if s.size == 1:  # scalar fast path (special points)
+        x = complex(s.ravel()[0])
+        ps, dps, ddps = 0j, 0j, 0j
+        for a in c.tolist():
+            ddps = ddps * x + 2.0 * dps
+            dps = dps * x + ps
+            ps = ps * x + a
+        shape = s.shape
+        return (np.full(shape, ps), np.full(shape, dps), np.full(shape, ddps))
     p = np.zeros_like(s)
     dp = np.zeros_like(s)
     ddp = np.zeros_like(s)
@@ -111,12 +128,22 @@ class CoefficientEquation:
     def f_df(self, r: CArr, k: FArr) -> tuple[CArr, CArr]:
         """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1)."""
         c = self.den[None, :] + k * self.num_pad[None, :]
-        p = np.zeros_like(r)
+        p = np.empty_like(r)
+        p[...] = c[:, :1]
         dp = np.zeros_like(r)
-        for i in range(c.shape[1]):
-            dp = dp * r + p
-            p = p * r + c[:, i : i + 1]
+        for i in range(1, c.shape[1]):
+            dp *= r
+            dp += p
+            p *= r
+            p += c[:, i : i + 1]
         return p, dp
+
+    def num_at(self, s: CArr) -> CArr:
+        """``N(s)``."""
+        p = np.zeros_like(s)
+        for a in self.num:
+            p = p * s + a
+        return p
 
     def seed_roots(self, gains: FArr) -> CArr:
         g = np.asarray(gains, float)
@@ -165,6 +192,15 @@ def _prod_derivs(s: CArr, roots: CArr) -> tuple[CArr, CArr, CArr]:
     if roots.size == 0:
         one = np.ones_like(s)
         return one, np.zeros_like(s), np.zeros_like(s)
+    if s.size == 1:  # scalar fast path (special points)
+        x = complex(s.ravel()[0])
+        ps, dps, ddps = 1 + 0j, 0j, 0j
+        for a in roots.tolist():
+            y = x - a
+            ddps = ddps * y + 2.0 * dps
+            dps = dps * y + ps
+            ps = ps * y
+        return (np.full(s.shape, ps), np.full(s.shape, dps), np.full(s.shape, ddps))
     p = np.ones_like(s)
     dp = np.zeros_like(s)
     ddp = np.zeros_like(s)
@@ -213,6 +249,10 @@ class FactoredEquation:
         d, dd, _ = _prod_derivs(r, self.poles)
         n, dn, _ = _prod_derivs(r, self.zeros)
         return d + k * self.k * n, dd + k * self.k * dn
+
+    def num_at(self, s: CArr) -> CArr:
+        """``N(s)``."""
+        return np.asarray(self.k * _prod_derivs(s, self.zeros)[0])
 
     def seed_roots(self, gains: FArr) -> CArr:
         g = np.asarray(gains, float)

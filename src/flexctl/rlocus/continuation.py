@@ -11,7 +11,7 @@ and refines it until the continuity criterion holds:
   roots of sample k + 1; when each predicted root's nearest neighbour is distinct, that choice is
   already the optimal assignment and the solver is skipped;
 * the *local scale* of root ``r`` at a sample is its distance to the nearest other closed-loop
-  root or feature point (open-loop pole, zero, breakaway point), ignoring points it coincides with
+  root or feature point (open-loop pole or zero), ignoring points it coincides with
   (distance <= 1e-7 of the problem scale: a root sitting on its starting pole, or a double root at
   a breakaway point); the scale of a segment is the larger of its two endpoint scales (away from
   coincidences the two differ by a few per cent);
@@ -50,7 +50,7 @@ class RootProvider:
     velocity : callable or None
         ``dr/dp`` at roots ``(M, n)`` and params ``(M,)``; None for a zero-order predictor.
     features : ndarray of complex
-        Fixed feature points for the local scale (poles, zeros, breakaway points).
+        Fixed feature points for the local scale (open-loop poles and zeros).
     scale : float
         Problem scale for the coincidence tolerance (rad/s).
     """
@@ -76,16 +76,18 @@ class ContinuationResult:
 
 def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
     """Local scale of each root in each row of ``r`` (M, n): see the module docstring."""
+    x, y = r.real, r.imag
     tol = 1e-7 * np.maximum(scale, np.abs(r))
-    tol = np.where(tol > 0, tol, 1e-300)
-    d_rr = np.abs(r[:, :, None] - r[:, None, :])
-    d_rr = np.where(d_rr > tol[:, :, None], d_rr, np.inf)
-    best = np.min(d_rr, axis=2)
+    tol2 = np.where(tol > 0, tol * tol, 1e-300)[:, :, None]
+    d2 = np.square(x[:, :, None] - x[:, None, :]) + np.square(y[:, :, None] - y[:, None, :])
+    d2[d2 <= tol2] = np.inf
+    best = np.min(d2, axis=2)
     if features.size:
-        d_rf = np.abs(r[:, :, None] - features[None, None, :])
-        d_rf = np.where(d_rf > tol[:, :, None], d_rf, np.inf)
-        best = np.minimum(best, np.min(d_rf, axis=2))
-    return np.asarray(best)
+        fx, fy = features.real, features.imag
+        e2 = np.square(x[:, :, None] - fx) + np.square(y[:, :, None] - fy)
+        e2[e2 <= tol2] = np.inf
+        best = np.minimum(best, np.min(e2, axis=2))
+    return np.asarray(np.sqrt(best))
 
 
 def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
@@ -129,15 +131,6 @@ def _segment_data(
     return perm, np.max(ratio, axis=1)
 
 
-def _new_points(a: float, b: float, m: int, geometric: bool) -> FArr:
-    t = np.arange(1, m + 1) / (m + 1)
-    if geometric and a > 0 and b > 0 and b / a > 1.2:
-        return np.asarray(a * (b / a) ** t)
-    if geometric and a < 0 and b < 0 and a / b > 1.2:
-        return np.asarray(a * (b / a) ** t)
-    return np.asarray(a + (b - a) * t)
-
-
 def continue_roots(
     prov: RootProvider,
     grid: FArr,
@@ -162,25 +155,43 @@ def continue_roots(
             break
         if g.size >= max_points:
             break
-        counts = np.minimum(np.ceil(ratio[bad] * 1.1).astype(int), 200)
-        new_g_parts = []
-        new_guess_parts = []
-        for kk, m in zip(bad, counts, strict=True):
-            k = int(kk)
-            pts = _new_points(float(g[k]), float(g[k + 1]), int(m), geometric)
-            pts = pts[(pts > min(g[k], g[k + 1])) & (pts < max(g[k], g[k + 1]))]
-            pts = np.unique(pts)
-            if pts.size == 0:
-                continue
-            a = r[k]
-            b = r[k + 1][perm[k]]
-            t = (pts - g[k]) / (g[k + 1] - g[k])
-            new_g_parts.append(pts)
-            new_guess_parts.append(a[None, :] + t[:, None] * (b - a)[None, :])
-        if not new_g_parts:
+        counts = np.clip(np.ceil(ratio[bad] * 1.05).astype(int) - 1, 1, 200)
+        seg = np.repeat(bad, counts)
+        offs = np.repeat(np.cumsum(counts) - counts, counts)
+        j = np.arange(seg.size) - offs + 1
+        t = j / np.repeat(counts + 1, counts)
+        ga, gb = g[seg], g[seg + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quo = gb / ga
+            geo = geometric & (ga * gb > 0) & (np.abs(quo) > 1.2)
+            ng = np.where(geo, ga * np.abs(quo) ** t, ga + (gb - ga) * t)
+        keep = (ng > np.minimum(ga, gb)) & (ng < np.maximum(ga, gb))
+        if not np.any(keep):
             break
-        ng = np.concatenate(new_g_parts)
-        guess = np.concatenate(new_guess_parts)
+        seg, ng, ga, gb = seg[keep], ng[keep], ga[keep], gb[keep]
+        ng, first = np.unique(ng, return_index=True)
+        seg, ga, gb = seg[first], ga[first], gb[first]
+        tt = ((ng - ga) / (gb - ga))[:, None]
+        pm = perm[seg]
+        a = r[seg]
+        b = np.take_along_axis(r[seg + 1], pm, axis=1)
+        guess = a + tt * (b - a)
+        if vel is not None:
+            # cubic Hermite predictor from the end velocities, where they are trustworthy
+            h = (gb - ga)[:, None]
+            lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
+            with np.errstate(invalid="ignore", over="ignore"):
+                va = vel[seg] * h
+                vb = np.take_along_axis(vel[seg + 1], pm, axis=1) * h
+                good = (np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
+                        & (np.abs(vb) <= lim))
+            va = np.where(good, va, 0)
+            vb = np.where(good, vb, 0)
+            t2 = tt * tt
+            t3 = t2 * tt
+            herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
+                    + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
+            guess = np.where(good, herm, guess)
         nr, ok = prov.refine(guess, ng)
         if not np.all(ok):
             fb = np.flatnonzero(~ok)

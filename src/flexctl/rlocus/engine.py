@@ -47,51 +47,60 @@ Eq = CoefficientEquation | FactoredEquation
 _RES_OK = 1e-11
 
 
-def polish_roots(eq: Eq, r: CArr, gains: FArr, iters: int = 6) -> tuple[CArr, FArr]:
+def _nearest(r: CArr) -> FArr:
+    """Distance from each root to the nearest other root of its row (inf for one root)."""
+    n = r.shape[1]
+    if n < 2:
+        return np.full(r.shape, np.inf)
+    d = np.abs(r[:, :, None] - r[:, None, :])
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    return np.asarray(np.min(d, axis=2))
+
+
+def polish_roots(
+    eq: Eq, r: CArr, gains: FArr, iters: int = 8, nearest: FArr | None = None
+) -> tuple[CArr, FArr]:
     """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,); return roots, residuals.
 
-    A Newton step is accepted only where it lowers the relative residual, and it is limited to a
-    quarter of the distance to the nearest other root, so a root cannot jump to a neighbour.
+    A Newton step is accepted only where it lowers ``|D + K N|``, and it is limited to a quarter
+    of the distance to the nearest other root, so a root cannot jump to a neighbour.
     """
     r = np.array(r, dtype=complex, copy=True)
-    k = np.asarray(gains, float)[:, None]
-    res = eq.residual(r, k[:, 0])
-    n = r.shape[1]
-    if n > 1:
-        d = np.abs(r[:, :, None] - r[:, None, :])
-        d[:, np.arange(n), np.arange(n)] = np.inf
-        lim = 0.25 * np.min(d, axis=2)
-    else:
-        lim = np.full(r.shape, np.inf)
+    kk = np.asarray(gains, float)
+    k = kk[:, None]
+    lim = 0.25 * (_nearest(r) if nearest is None else nearest)
+    f, df = eq.f_df(r, k)
     for _ in range(iters):
-        todo = res > 1e-15
-        if not np.any(todo):
-            break
-        f, df = eq.f_df(r, k)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             step = f / df
-        step = np.where(np.isfinite(step), step, 0.0)
-        big = np.abs(step) > lim
-        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(np.isfinite(step), step, 0.0)
+            big = np.abs(step) > lim
             fac = np.where(big, lim / np.where(big, np.abs(step), 1.0), 1.0)
         step = step * fac
-        cand = r - step
-        res_c = eq.residual(cand, k[:, 0])
-        better = (res_c < res) & todo
-        if not np.any(better):
+        # a step below 1e-14 |r| is final (Newton is quadratic): apply it, mark the root done
+        small = np.abs(step) <= 1e-14 * np.abs(r)
+        r = np.where(small, r - step, r)
+        f = np.where(small, 0.0, f)
+        rows = np.flatnonzero(np.any(~small, axis=1))
+        if rows.size == 0:
             break
-        r = np.where(better, cand, r)
-        res = np.where(better, res_c, res)
-    r = eq.snap(r, k[:, 0])
-    return r, eq.residual(r, k[:, 0])
+        sm = small[rows]
+        cand = r[rows] - np.where(sm, 0.0, step[rows])
+        fc, dfc = eq.f_df(cand, k[rows])
+        better = (np.abs(fc) < np.abs(f[rows])) & ~sm
+        r[rows] = np.where(better, cand, r[rows])
+        df[rows] = np.where(better, dfc, df[rows])
+        f[rows] = np.where(better, fc, 0.0)  # no improvement: at rounding level, done
+    r = eq.snap(r, kk)
+    return r, eq.residual(r, kk)
 
 
 def _velocity(eq: Eq, r: CArr, gains: FArr) -> CArr:
     k = np.asarray(gains, float)[:, None]
     _, df = eq.f_df(r, k)
-    d, dd, _, nn, dn, _ = eq.derivs(r)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = -nn / (dd + k * dn)
+    nn = eq.num_at(r)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        v = -nn / df
     return np.asarray(v)
 
 
@@ -117,15 +126,20 @@ def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
 
 def _refine(eq: Eq) -> Any:
     def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_]]:
-        r, res = polish_roots(eq, guess, g)
+        near = _nearest(guess)
+        r, res = polish_roots(eq, guess, g, nearest=near)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
-        if n > 1:
-            dr = np.abs(r[:, :, None] - r[:, None, :])
-            dg = np.abs(guess[:, :, None] - guess[:, None, :])
+        # Two roots can only have collapsed onto one if one of them moved by >= 0.45 of the
+        # distance to its nearest neighbour; check the pairs only in those rows.
+        sus = np.flatnonzero(np.any(np.abs(r - guess) > 0.45 * near, axis=1))
+        if n > 1 and sus.size:
+            rs, gs = r[sus], guess[sus]
+            dr = np.abs(rs[:, :, None] - rs[:, None, :])
+            dg = np.abs(gs[:, :, None] - gs[:, None, :])
             iu = np.triu_indices(n, 1)
             collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
-            ok &= ~collapse
+            ok[sus] &= ~collapse
         return r, ok
 
     return refine
@@ -316,9 +330,7 @@ def root_locus_map(
     grid = grid[(grid >= 0) & (grid <= k_end)]
     grid = np.unique(np.concatenate([grid, [g for g in spec_gains if g <= k_end]]))
 
-    features = np.concatenate(
-        [work.poles, work.zeros, np.array([p.s for p in brk], dtype=complex)]
-    )
+    features = np.concatenate([work.poles, work.zeros])
     scale = float(np.max(np.abs(features))) if features.size else 1.0
     snap = _snap_special(brk, crs, features)
     refine_fn = _refine(eq)

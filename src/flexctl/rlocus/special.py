@@ -89,13 +89,17 @@ def breakaway_points(sys: SisoSystem, eq: Eq) -> tuple[SpecialPoint, ...]:
     pts: list[SpecialPoint] = []
     for s0 in seeds:
         s = complex(s0)
-        for _ in range(80):
+        last = np.inf
+        for _ in range(60):
             h, hp = eq.dlogl(np.array([s]))
             if not (np.isfinite(h[0]) and np.isfinite(hp[0])) or hp[0] == 0:
                 break
             ds = complex(h[0] / hp[0])
+            if abs(ds) >= last and abs(ds) <= 1e-12 * max(abs(s), scale):
+                break  # stagnated at rounding level
             s -= ds
-            if abs(ds) <= 1e-15 * max(abs(s), scale):
+            last = abs(ds)
+            if abs(ds) <= 1e-16 * max(abs(s), scale):
                 break
         if abs(s.imag) <= 1e-12 * max(abs(s), scale):
             s = complex(s.real, 0.0)
@@ -163,8 +167,8 @@ def imaginary_axis_crossings(sys: SisoSystem, eq: Eq) -> tuple[Crossing, ...]:
             continue
         kc = -d[0] / n[0]
         w, k = w0, float(kc.real)
-        ok = False
-        for _ in range(60):
+        last = np.inf
+        for _ in range(40):
             s = np.array([1j * w])
             d, dd, _, n, dn, _ = eq.derivs(s)
             f = d[0] + k * n[0]
@@ -178,14 +182,14 @@ def imaginary_axis_crossings(sys: SisoSystem, eq: Eq) -> tuple[Crossing, ...]:
                 break
             if not (np.isfinite(dw) and np.isfinite(dk)):
                 break
+            size = abs(dw) / max(abs(w), scale) + abs(dk) / max(abs(k), 1e-300)
+            if size >= last and size <= 1e-12:
+                break  # stagnated at rounding level
             w += float(dw)
             k += float(dk)
-            if abs(dw) <= 4e-16 * max(abs(w), scale) and abs(dk) <= 4e-16 * abs(k):
-                ok = True
+            last = size
+            if size <= 1e-16:
                 break
-        if not ok:
-            # accept if the residual is at rounding level anyway
-            pass
         s = np.array([1j * w])
         d, _, _, n, _, _ = eq.derivs(s)
         res = abs(d[0] + k * n[0]) / max(abs(d[0]) + abs(k * n[0]), 1e-300)
