@@ -256,3 +256,42 @@ def test_dynamics_rate_log_matches_control_rate_log() -> None:
     # splitting the periods into 2 ms pieces does not change the result
     plain = run_closed_loop(setup, ctl, Exact()).frame()
     np.testing.assert_allclose(coarse["roll_deg"], plain["roll_deg"], rtol=1e-10, atol=1e-14)
+
+
+def test_thruster_impulses_account_for_linear_and_angular_momentum() -> None:
+    # every firing pushes the satellite: with no dispersion, the momentum of the whole system
+    # after the run is the sum of the fired impulses f * counts * 1 ms along -e^k, and the
+    # angular momentum that of d^k x F^k (independent of the propagation)
+    sc = Scenario(duration_s=120.0, thruster_force_dispersion=0.0, sensor_noise=False)
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact())
+    df = tel.frame()
+    fired = df[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()[:-1].sum(axis=0)
+    impulse = setup.thrusters.nominal_force * fired * setup.pwm.count_s  # (6,) [N s]
+    force_dirs = -setup.thrusters.directions  # (6, 3)
+    p_want = impulse @ force_dirs
+    h_want = impulse @ np.cross(setup.thrusters.positions, force_dirs)
+    x_end = df[[f"x_cg_{i}_m" for i in range(1, 4)]].to_numpy()[-1]
+    assert np.linalg.norm(x_end) > 0.0  # translation was excited
+    h = df[H_COLS].to_numpy()
+    np.testing.assert_allclose(h[-1] - h[0], h_want, rtol=1e-9, atol=1e-12)
+    # linear momentum (rows 0:3 of M z'): z' is not logged, so replay the captured inputs
+    model = setup.plant0.model
+    tel2 = run_closed_loop(setup, make_controller("pd", setup), Exact(), capture_inputs=True)
+    assert tel2.inputs is not None
+    res = simulate(setup.plant0.plant, Exact(), np.zeros((1, 40)),
+                   duration_ticks=len(tel2.inputs) * 250_000, period_ticks=250_000,
+                   schedule=tel2.inputs)
+    zd = res.state.x[0, 20:]
+    np.testing.assert_allclose(model.M[0:3] @ zd, p_want, rtol=1e-9, atol=1e-12)
+
+
+def test_same_seed_same_run_different_seed_different_noise() -> None:
+    sc = Scenario(duration_s=30.0, seed=5)
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    a = run_closed_loop(setup, ctl, Exact()).data
+    b = run_closed_loop(setup, ctl, Exact()).data
+    c = run_closed_loop(setup, ctl, Exact(), seeds=[6]).data
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
