@@ -115,3 +115,50 @@ def test_every_kind_declares_consistent_metadata() -> None:
             cfg["duration_s"] = 20.0  # keep the ETS-VI run short
         out = kind.run_one(run_seed(0, 0), cfg)
         assert set(out.metrics) == {m.name for m in kind.metrics}
+
+
+NL = KINDS["balloon-nonlinear"]
+
+
+@pytest.mark.parametrize(
+    "over",
+    [
+        dict(compensator=False, form="full"),
+        dict(K1=0.2, K2=25.0, K3=0.5, form="full"),
+        dict(K1=0.5, K2=16.0, K3=0.3, I_G=170.0, form="full"),
+    ],
+)
+def test_nonlinear_swing_agrees_with_linear_damping(over: dict[str, object]) -> None:
+    # small swing (0.01 rad): the Lagrangian simulation must decay exactly when the linear
+    # analysis finds the swing branch damped, and grow when it finds it undamped
+    lin = KIND.run_one(run_seed(0, 0), _config(**over))
+    nl_cfg = dict(NL.base_defaults)
+    nl_cfg.update({k: v for k, v in over.items() if k != "form"})
+    nl = NL.run_one(run_seed(0, 0), nl_cfg)
+    assert abs(lin.metrics["swing_damping"]) > 0.003  # clear-cut cases only
+    assert nl.metrics["swing_decays"] is (lin.metrics["swing_damping"] > 0)
+
+
+def test_nonlinear_metrics_from_the_simulation() -> None:
+    from flexctl.balloon.nonlinear import simulate_nonlinear
+
+    cfg = dict(NL.base_defaults)
+    cfg.update(theta_s=0.002, t_end=40.0, n_samples=801)
+    out = NL.run_one(run_seed(0, 0), cfg)
+    ref = simulate_nonlinear(
+        preset("30cm"),
+        kc=5.0,
+        compensator=Compensator(0.2, 25.0, 0.5),
+        switch_time=0.0,
+        theta_s=0.002,
+        initial_angles=(0.0, 0.01, 0.0),
+        t_end=40.0,
+        n_samples=801,
+    )
+    q = 801 // 4
+    assert out.metrics["error_final"] == abs(ref.theta_e[-1])
+    assert out.metrics["max_voltage"] == np.max(np.abs(ref.voltage))
+    assert out.metrics["swing_ratio"] == np.max(np.abs(ref.theta2[-q:])) / np.max(
+        np.abs(ref.theta2[:q])
+    )
+    assert out.t is not None and np.array_equal(out.series["theta_e"], ref.theta_e)

@@ -50,3 +50,46 @@ def test_html_report(embedded_run: Path, tmp_path: Path) -> None:
     text = path.read_text()
     assert text.count("data:image/png;base64,") == 2  # histograms, scatter (no series kept)
     assert "swing_damping" in text and (tmp_path / "rep" / "stats.csv").exists()
+
+
+NL_SPEC = """\
+[campaign]
+name = "nl"
+kind = "balloon-nonlinear"
+runs = 6
+seed = 5
+chunk_size = 3
+[base]
+t_end = 20.0
+n_samples = 401
+[dispersions.initial_theta2]
+distribution = "uniform"
+low = 0.2
+high = 1.0
+unit = "deg"
+[series]
+channels = ["theta_e", "theta2"]
+every = 4
+"""
+
+
+def test_envelopes_of_kept_series(tmp_path: Path) -> None:
+    from flexctl.campaign.execution import run_campaign
+    from flexctl.campaign.plot import envelope_table
+    from flexctl.campaign.spec import parse_spec_text
+    from flexctl.campaign.storage import load_series
+
+    run_campaign(parse_spec_text(NL_SPEC), NL_SPEC, tmp_path / "c", workers=1, progress=False)
+    series = load_series(tmp_path / "c")
+    assert len(series) == 6 * len(range(0, 401, 4))
+    env = envelope_table(series, "theta2")
+    wide = series.pivot(index="t", columns="run_id", values="theta2").to_numpy()
+    assert np.array_equal(env["max"].to_numpy(), wide.max(axis=1))
+    assert np.allclose(env["p95"].to_numpy(), np.quantile(wide, 0.95, axis=1))
+    # the drawn initial swing angle is stored in SI (deg -> rad)
+    runs = load_runs(tmp_path / "c")
+    assert runs["p.initial_theta2"].between(np.radians(0.2), np.radians(1.0)).all()
+    first = series[series["t"] == 0.0].set_index("run_id")["theta2"]
+    assert np.array_equal(first.to_numpy(), runs.set_index("run_id")["p.initial_theta2"].to_numpy())
+    text = write_html_report(tmp_path / "c").read_text()
+    assert text.count("data:image/png;base64,") == 3  # histograms, scatter, envelopes

@@ -373,6 +373,145 @@ _BALLOON_LINEAR = Kind(
 )
 
 
+_BALLOON_NL_BASE: tuple[tuple[str, Any], ...] = (
+    ("preset", "30cm"),
+    ("kc", 5.0),
+    ("compensator", True),
+    ("K1", 0.2),
+    ("K2", 25.0),
+    ("K3", 0.5),
+    ("switch_time", 0.0),
+    ("theta_s", 0.0),
+    ("initial_theta1", 0.0),
+    ("initial_theta2", 0.01),
+    ("t_end", 60.0),
+    ("n_samples", 1201),
+    ("v_max", 0.0),
+)
+
+_BALLOON_NL_PARAMS: tuple[ParamInfo, ...] = (
+    *_BALLOON_PARAMS,
+    ParamInfo("theta_s", "rad", "target elevation step"),
+    ParamInfo("initial_theta1", "rad", "initial line angle"),
+    ParamInfo("initial_theta2", "rad", "initial gondola swing angle"),
+    ParamInfo("switch_time", "s", "time the compensator is switched in"),
+)
+
+_BALLOON_NL_METRICS: tuple[MetricInfo, ...] = (
+    MetricInfo("error_final", "rad", "lower", "|thetaE| at t_end"),
+    MetricInfo(
+        "error_max_last_quarter", "rad", "lower", "max |thetaE| over the last 25 % of the run"
+    ),
+    MetricInfo(
+        "swing_ratio",
+        "1",
+        "lower",
+        "max |theta2| over the last 25 % of the run / max |theta2| over the first 25 %",
+    ),
+    MetricInfo("swing_decays", "bool", "higher", "swing_ratio < 1"),
+    MetricInfo("max_voltage", "V", "lower", "max |motor voltage|"),
+    MetricInfo("max_theta2", "rad", "lower", "max |gondola angle|"),
+)
+
+_BALLOON_NL_CHANNELS: tuple[tuple[str, str], ...] = (
+    ("theta_e", "rad"),
+    ("theta2", "rad"),
+    ("theta3", "rad"),
+    ("voltage", "V"),
+)
+
+
+def _balloon_nl_nominal(base: Config) -> dict[str, float]:
+    out = _balloon_nominal(base)
+    for k in ("theta_s", "initial_theta1", "initial_theta2", "switch_time"):
+        out[k] = float(base[k])
+    return out
+
+
+def _balloon_check_nonlinear(config: Config) -> None:
+    from flexctl._validate import finite, nonnegative
+
+    _balloon_check_common(config)
+    for k in ("theta_s", "initial_theta1", "initial_theta2"):
+        finite(f"base.{k}", config[k])
+    nonnegative("base.switch_time", config["switch_time"])
+    nonnegative("base.v_max", config["v_max"])
+    positive("base.t_end", config["t_end"])
+    n = config["n_samples"]
+    if isinstance(n, bool) or not float(n).is_integer() or n < 8:
+        raise ParameterError("base.n_samples", n, "must be an integer >= 8")
+
+
+def balloon_nonlinear_run(seed: np.random.SeedSequence, config: Config) -> RunOutput:
+    """One nonlinear simulation of the balloon elevation loop (Lagrangian double pendulum).
+
+    Parameters
+    ----------
+    seed : numpy.random.SeedSequence
+        Unused (the simulation is deterministic); kept for the common signature.
+    config : mapping
+        As for ``balloon-linear`` plus ``switch_time`` [s], ``theta_s`` [rad],
+        ``initial_theta1``, ``initial_theta2`` [rad], ``t_end`` [s], ``n_samples`` and ``v_max``
+        [V] (0: no saturation); see :func:`flexctl.balloon.nonlinear.simulate_nonlinear`.
+
+    Returns
+    -------
+    RunOutput
+        The metrics of ``KINDS["balloon-nonlinear"]`` and the channels theta_e, theta2, theta3
+        [rad] and voltage [V] on the simulation's uniform time grid.
+    """
+    from flexctl.balloon.nonlinear import simulate_nonlinear
+
+    p = _balloon_params(config)
+    comp = _balloon_compensator(config)
+    v_max = float(config["v_max"])
+    res = simulate_nonlinear(
+        p,
+        kc=float(config["kc"]),
+        compensator=comp,
+        switch_time=float(config["switch_time"]),
+        theta_s=float(config["theta_s"]),
+        initial_angles=(float(config["initial_theta1"]), float(config["initial_theta2"]), 0.0),
+        t_end=float(config["t_end"]),
+        n_samples=int(config["n_samples"]),
+        v_max=v_max if v_max > 0 else None,
+    )
+    n = res.t.size
+    q = max(1, n // 4)
+    first = float(np.max(np.abs(res.theta2[:q])))
+    last = float(np.max(np.abs(res.theta2[-q:])))
+    ratio = last / first if first > 0 else (0.0 if last == 0 else math.inf)
+    metrics: dict[str, float | bool] = {
+        "error_final": float(abs(res.theta_e[-1])),
+        "error_max_last_quarter": float(np.max(np.abs(res.theta_e[-q:]))),
+        "swing_ratio": ratio,
+        "swing_decays": bool(ratio < 1.0),
+        "max_voltage": float(np.max(np.abs(res.voltage))),
+        "max_theta2": float(np.max(np.abs(res.theta2))),
+    }
+    series = {
+        "theta_e": res.theta_e,
+        "theta2": res.theta2,
+        "theta3": res.theta3,
+        "voltage": res.voltage,
+    }
+    return RunOutput(metrics=metrics, t=res.t, series=series)
+
+
+_BALLOON_NONLINEAR = Kind(
+    name="balloon-nonlinear",
+    description="balloon elevation loop, nonlinear simulation of the Lagrangian model",
+    base_defaults=_BALLOON_NL_BASE,
+    parameters=_BALLOON_NL_PARAMS,
+    metrics=_BALLOON_NL_METRICS,
+    channels=_BALLOON_NL_CHANNELS,
+    nominal=_balloon_nl_nominal,
+    check_config=_balloon_check_nonlinear,
+    run_one=balloon_nonlinear_run,
+    run_chunk=_loop_chunk(balloon_nonlinear_run),
+)
+
+
 # -------------------------------------------------------------------------------------------------
 # ETS-VI closed loop (flexctl.ets6)
 # -------------------------------------------------------------------------------------------------
@@ -562,6 +701,7 @@ _ETS6 = Kind(
 
 KINDS: dict[str, Kind] = {
     _BALLOON_LINEAR.name: _BALLOON_LINEAR,
+    _BALLOON_NONLINEAR.name: _BALLOON_NONLINEAR,
     _ETS6.name: _ETS6,
 }
 
