@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import html
 import io
+import logging
 import math
 import threading
 from typing import Any
@@ -54,6 +55,7 @@ from flexctl.errors import FlexctlError
 __all__ = ["DesignerApp", "push_views", "make_sources"]
 
 _OFF = "(off)"
+_log = logging.getLogger(__name__)
 
 
 def _fmt(x: float) -> str:
@@ -91,6 +93,22 @@ def _upper(roots: np.ndarray) -> np.ndarray:
     return roots[roots.imag >= 0]
 
 
+def _set_if_changed(source: ColumnDataSource, data: dict[str, list[float]]) -> None:
+    """Assign ``data`` unless the source already holds it.
+
+    The draggable sources are edited by the browser's draw tool; echoing the same positions
+    back in the middle of a drag would reset the tool's increments.
+    """
+    cur = source.data
+    if all(
+        k in cur and len(cur[k]) == len(v) and np.allclose(np.asarray(cur[k], float), v,
+                                                           rtol=1e-12, atol=0.0)
+        for k, v in data.items()
+    ):
+        return
+    source.data = data
+
+
 def push_views(sources: dict[str, ColumnDataSource], v: ViewData) -> None:
     """Copy ``v`` into the data sources (what a browser update costs on the server side)."""
     sources["branches"].data = {
@@ -112,7 +130,7 @@ def push_views(sources: dict[str, ColumnDataSource], v: ViewData) -> None:
     for key, roots in (("comp_zeros", v.comp_zeros), ("comp_poles", v.comp_poles)):
         up = _upper(roots)
         low = roots[roots.imag < 0]
-        sources[key].data = {"x": list(up.real), "y": list(up.imag)}
+        _set_if_changed(sources[key], {"x": list(up.real), "y": list(up.imag)})
         sources[key + "_conj"].data = {"x": low.real, "y": low.imag}
     sources["cl_poles"].data = {"x": v.closed_loop_poles.real, "y": v.closed_loop_poles.imag}
     if v.pick is not None:
@@ -157,7 +175,8 @@ def _status(v: ViewData, state: DesignState) -> str:
     if v.balloon_gains is not None:
         k1, k2, k3 = v.balloon_gains
         parts.append(
-            f'<span id="balloon-gains">K1 = {k1:.5g}, K2 = {k2:.5g}, K3 = {k3:.5g}</span><br>'
+            f'<span id="balloon-gains" data-k1="{k1!r}" data-k2="{k2!r}" data-k3="{k3!r}">'
+            f"K1 = {k1:.5g}, K2 = {k2:.5g}, K3 = {k3:.5g}</span><br>"
         )
     if v.violations:
         parts.append(
@@ -235,9 +254,18 @@ class DesignerApp:
 
     def _set_state(self, new: DesignState) -> None:
         old = self.state
+        try:
+            views = compute_views(new, overlay=False)
+        except Exception as exc:  # noqa: BLE001 - a bug must not take the session down
+            _log.exception("designer: computing the views failed")
+            self.state = dataclasses.replace(
+                old, error=f"internal error ({type(exc).__name__}: {exc}); edit ignored"
+            )
+            self.refresh()
+            return
         self.state = new
         if _loop_identity(new.loop) != _loop_identity(old.loop):
-            self.views = compute_views(new)
+            self.views = views
             self._build()  # other widgets (balloon gains, parameter sliders) for the new loop
             self.layout.objects = list(self._layout.objects)
             self.refresh(reset_ranges=True)
@@ -245,8 +273,24 @@ class DesignerApp:
             self.refresh(reset_ranges=new.loop != old.loop)
 
     def _show_error(self, message: str) -> None:
-        self.state = dataclasses.replace(self.state, error=message)
-        self.refresh()
+        def show() -> None:
+            self.state = dataclasses.replace(self.state, error=message)
+            self.refresh()
+
+        self._later(show)
+
+    def _later(self, fn: Any) -> None:
+        """Run ``fn`` on the next tick of the session's event loop (it then holds the document
+        lock, which Panel widget callbacks do not always have); at once without a server."""
+        doc = pn.state.curdoc
+        if doc is not None and doc.session_context is not None:
+            doc.add_next_tick_callback(fn)
+        else:
+            fn()
+
+    def _edit(self, edit: Edit) -> None:
+        """Apply an edit coming from a Panel widget (see :meth:`_later`)."""
+        self._later(lambda: self.apply(edit))
 
     def refresh(self, reset_ranges: bool = False) -> None:
         """Recompute the views and push them into the page.
@@ -439,8 +483,8 @@ class DesignerApp:
                                               css_classes=["root-location"], width=160)
         self.add_zero = pn.widgets.Button(label="add zero", css_classes=["add-zero"])
         self.add_pole = pn.widgets.Button(label="add pole", css_classes=["add-pole"])
-        self.add_zero.on_click(lambda _e: self.apply(AddRoot("zero", self.root_text.value or "")))
-        self.add_pole.on_click(lambda _e: self.apply(AddRoot("pole", self.root_text.value or "")))
+        self.add_zero.on_click(lambda _e: self._edit(AddRoot("zero", self.root_text.value or "")))
+        self.add_pole.on_click(lambda _e: self._edit(AddRoot("pole", self.root_text.value or "")))
         self.root_select = pn.widgets.Select(label="compensator root", options=[], width=200)
         self.remove_root = pn.widgets.Button(label="remove", css_classes=["remove-root"])
         self.remove_root.on_click(self._on_remove)
@@ -524,44 +568,44 @@ class DesignerApp:
     # ---- callbacks ------------------------------------------------------------------------
     def _on_slider(self, event: Any) -> None:
         if not self._syncing:
-            self.apply(SetGain(10.0 ** float(event.new)))
+            self._edit(SetGain(10.0 ** float(event.new)))
 
     def _on_gain_text(self, event: Any) -> None:
         if not self._syncing:
-            self.apply(SetGain(str(event.new)))
+            self._edit(SetGain(str(event.new)))
 
     def _on_k_apply(self, _event: Any) -> None:
         k1, k2, k3 = (w.value or "" for w in self.k_inputs)
-        self.apply(SetBalloonGains(k1, k2, k3))
+        self._edit(SetBalloonGains(k1, k2, k3))
 
     def _param_cb(self, name: str) -> Any:
         def cb(event: Any) -> None:
             if not self._syncing:
-                self.apply(SetPlantParam(name, float(event.new)))
+                self._edit(SetPlantParam(name, float(event.new)))
 
         return cb
 
     def _on_expr(self, _event: Any) -> None:
-        self.apply(SetLoop(self.expr_input.value or ""))
+        self._edit(SetLoop(self.expr_input.value or ""))
 
     def _on_form(self, event: Any) -> None:
         if not self._syncing:
-            self.apply(SetLoop(dataclasses.replace(self.state.loop, form=str(event.new))))
+            self._edit(SetLoop(dataclasses.replace(self.state.loop, form=str(event.new))))
 
     def _on_remove(self, _event: Any) -> None:
         value = self.root_select.value
         if not value:
             return
         kind, rest = str(value).split(" ", 1)
-        self.apply(RemoveRoot(kind, int(rest.split(":", 1)[0])))
+        self._edit(RemoveRoot(kind, int(rest.split(":", 1)[0])))
 
     def _on_requirements(self, _event: Any) -> None:
         z, t, w = (inp.value for inp in self.req_inputs)
-        self.apply(SetRequirements(zeta_min=z, ts_max=t, wn_min=w))
+        self._edit(SetRequirements(zeta_min=z, ts_max=t, wn_min=w))
 
     def _on_robustness(self, _event: Any) -> None:
         par = None if self.rob_select.value == _OFF else str(self.rob_select.value)
-        self.apply(SetRobustness(parameter=par, spread=self.rob_spread.value or "",
+        self._edit(SetRobustness(parameter=par, spread=self.rob_spread.value or "",
                                  samples=self.state.robustness.samples))
 
     def _on_tune(self, _event: Any) -> None:
@@ -661,7 +705,9 @@ class DesignerApp:
         except FlexctlError as exc:
             self._show_error(str(exc))
             return
-        self._set_state(dataclasses.replace(new, revision=self.state.revision + 1))
+        self._later(
+            lambda: self._set_state(dataclasses.replace(new, revision=self.state.revision + 1))
+        )
 
     def _export_fig(self, fmt: str) -> io.BytesIO:
         return io.BytesIO(render_figure(self.views, fmt, title=build_plant(self.state.loop).label))

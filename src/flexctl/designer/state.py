@@ -442,10 +442,14 @@ def _set_param(state: DesignState, edit: SetPlantParam) -> DesignState:
 
 def _set_loop(state: DesignState, edit: SetLoop) -> DesignState:
     from flexctl.designer.plant import loop_spec_from_name
+    from flexctl.designer.robust import robustness_parameters
 
     loop = loop_spec_from_name(edit.loop) if isinstance(edit.loop, str) else edit.loop
     build_plant(loop)
-    new = dataclasses.replace(state, loop=loop, pick=None)
+    rob = state.robustness
+    if rob.parameter is not None and rob.parameter not in robustness_parameters(loop):
+        rob = dataclasses.replace(rob, parameter=None)  # that parameter does not exist there
+    new = dataclasses.replace(state, loop=loop, pick=None, robustness=rob)
     open_loop(new)
     return new
 
