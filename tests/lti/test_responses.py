@@ -7,6 +7,8 @@ import warnings
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from flexctl.balloon import Compensator, model, preset
 from flexctl.errors import ParameterError
@@ -104,3 +106,30 @@ def test_bad_input() -> None:
         step_response(control.tf([1], [1, 1]), [-1.0, 0.0])
     with pytest.raises(ParameterError, match="sys"):
         step_response("1/(s+1)", T)  # type: ignore[arg-type]
+
+
+@st.composite
+def _stable_systems(draw: st.DrawFn) -> control.TransferFunction:
+    n_pairs = draw(st.integers(0, 3))
+    n_real = draw(st.integers(1 if n_pairs == 0 else 0, 3))
+    fl = st.floats(0.05, 5.0, allow_nan=False)
+    poles: list[complex] = []
+    for _ in range(n_pairs):
+        sigma, omega = draw(fl), draw(fl)
+        poles += [complex(-sigma, omega), complex(-sigma, -omega)]
+    poles += [complex(-draw(fl), 0.0) for _ in range(n_real)]
+    den = np.real(np.poly(poles))
+    m = draw(st.integers(0, len(poles) - 1))
+    num = [draw(st.floats(-3.0, 3.0, allow_nan=False)) for _ in range(m)] + [1.0]
+    return control.tf(num, den)
+
+
+@pytest.mark.filterwarnings("ignore:Badly conditioned filter coefficients")
+@settings(max_examples=60, deadline=None)
+@given(_stable_systems())
+def test_random_stable_systems_match_python_control(sys: control.TransferFunction) -> None:
+    t = np.linspace(0.0, 15.0, 301)
+    for kind in ("step", "impulse"):
+        ours = (step_response if kind == "step" else impulse_response)(sys, t)
+        ref = _ref(kind, sys, t)
+        assert np.max(np.abs(ours.y - ref)) <= 1e-8 * max(np.max(np.abs(ref)), 1e-300)

@@ -19,7 +19,10 @@ with rho the largest root magnitude. With a relative gap delta the residues grow
 the root errors of a near-double root like eps/delta, so the residue sum keeps about
 eps/delta^2 ~ 1e-10 relative accuracy at the threshold. Inside the threshold (or when the modal
 matrix of a state-space input is ill-conditioned, condition number > 1e8) the responses are
-computed instead from the matrix exponential of a state-space realisation:
+computed instead from the matrix exponential of a state-space realisation. The same fallback
+is taken when the residue terms cancel heavily even without a cluster: when the cancellation
+ratio max_t sum_i |A_i term_i(t)| / max_t |y(t)| exceeds 100 (root and residue errors of order
+1e-12 are then amplified beyond the 1e-10 level):
 
     y(t) = C [expm(t [[A, B], [0, 0]])]_{12} + D,     h(t) = C expm(t A) B.
 """
@@ -51,6 +54,8 @@ __all__ = [
 #: Default relative gap below which two roots count as (nearly) repeated.
 DEFAULT_CLUSTER_RTOL = 1e-3
 _COND_LIMIT = 1e8
+#: Largest accepted cancellation ratio max_t sum_i |term_i(t)| / max_t |y(t)|.
+_CANCEL_LIMIT = 100.0
 
 Method = Literal["residues", "expm"]
 
@@ -175,7 +180,10 @@ def partial_fractions(
     residues = np.zeros(poles.size, dtype=complex)
     if poles.size and not clustered:
         poles = _polish_roots(d_, poles)
-        residues = np.polyval(n_, poles) / np.polyval(np.polyder(d_), poles)
+        # D'(p_i) = prod_{j != i} (p_i - p_j) for a monic D: no cancellation in Horner sums
+        diff = poles[:, None] - poles[None, :]
+        diff[np.diag_indices(poles.size)] = 1.0
+        residues = np.polyval(n_, poles) / np.prod(diff, axis=1)
     return PartialFractions(
         poles=poles,
         residues=residues,
@@ -200,12 +208,15 @@ def residue_step(
     direct: float = 0.0,
 ) -> NDArray[np.float64]:
     """Step response ``d + sum_i A_i (exp(p_i t) - 1)/p_i`` (``A_i t`` where p_i = 0)."""
+    return direct + np.real(_step_phi(t, poles) @ residues)
+
+
+def _step_phi(t: NDArray[np.float64], poles: NDArray[np.complex128]) -> NDArray[Any]:
+    """(exp(p t) - 1)/p for every (t, p), computed as t expm1(x)/x (stable for small x)."""
     tp = np.outer(t, poles)
-    # (exp(x) - 1)/p = t * expm1(x)/x, stable for small |x|
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = np.where(np.abs(tp) > 0, np.expm1(tp) / np.where(tp == 0, 1.0, tp), 1.0)
-    terms = phi * t[:, None]
-    return direct + np.real(terms @ residues)
+    return phi * t[:, None]
 
 
 def _as_time(t: ArrayLike) -> NDArray[np.float64]:
@@ -287,8 +298,16 @@ def _response(sys: Any, t: ArrayLike, kind: str, cluster_rtol: float) -> TimeRes
         return TimeResponse(t=tt, y=y, method="expm", poles=pf.poles)
     if kind == "impulse":
         y = residue_impulse(tt, pf.poles, pf.residues)
+        bound = np.abs(np.exp(np.outer(tt, pf.poles))) @ np.abs(pf.residues)
     else:
         y = residue_step(tt, pf.poles, pf.residues, pf.direct)
+        bound = abs(pf.direct) + np.abs(_step_phi(tt, pf.poles)) @ np.abs(pf.residues)
+    # cancellation ratio: how much larger the individual terms are than the response
+    peak = float(np.max(np.abs(y)))
+    ratio = float(np.max(bound)) / peak if peak > 0 else (np.inf if np.max(bound) > 0 else 1.0)
+    if ratio > _CANCEL_LIMIT:
+        y = _expm_response(sys, tt, kind)
+        return TimeResponse(t=tt, y=y, method="expm", poles=pf.poles)
     return TimeResponse(t=tt, y=y, method="residues", poles=pf.poles)
 
 
