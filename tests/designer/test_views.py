@@ -147,3 +147,17 @@ def test_frequency_scale_overlay_for_expression_loops() -> None:
     np.testing.assert_allclose(np.sort_complex(np.roots(p.den)),
                                np.sort_complex(2.0 * np.roots(LEAD.den)), atol=1e-12)
     np.testing.assert_allclose(np.roots(p.num), 2.0 * np.roots(LEAD.num), rtol=1e-12)
+
+
+@pytest.mark.parametrize("axis", ["roll", "pitch", "yaw"])
+def test_ets6_pd_loops_match_python_control(axis: str) -> None:
+    from flexctl.designer.plant import ETS6_PD_ZERO, loop_spec_from_name
+    from flexctl.spacecraft import ets6_description, reduced_axis_tf
+
+    s = initial_state(loop_spec_from_name(f"ets6-{axis}"))
+    assert s.zeros == (complex(-ETS6_PD_ZERO, 0.0),) and s.poles == ()
+    v = compute_views(s, overlay=False)
+    plant = reduced_axis_tf(ets6_description(), axis)
+    loop = s.gain * control.tf([1.0, ETS6_PD_ZERO], [1.0]) * plant
+    _match(v.closed_loop_poles, control.poles(control.feedback(loop, 1)), 1e-7)
+    assert v.stable  # the PD start is stable on the reduced model

@@ -93,7 +93,7 @@ def _upper(roots: np.ndarray) -> np.ndarray:
     return roots[roots.imag >= 0]
 
 
-def _set_if_changed(source: ColumnDataSource, data: dict[str, list[float]]) -> None:
+def _set_if_changed(source: ColumnDataSource, data: dict[str, Any]) -> None:
     """Assign ``data`` unless the source already holds it.
 
     The draggable sources are edited by the browser's draw tool; echoing the same positions

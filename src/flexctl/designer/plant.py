@@ -98,6 +98,8 @@ class Plant:
         The plant parameters with their current values (SI units), for the sliders.
     default_gain : float
         Suggested loop gain.
+    default_zeros, default_poles : tuple of complex
+        Starting compensator roots (upper members of conjugate pairs).
     """
 
     num: tuple[float, ...]
@@ -107,6 +109,8 @@ class Plant:
     swing_marks: tuple[float, ...] = ()
     parameters: tuple[tuple[str, float], ...] = ()
     default_gain: float = 1.0
+    default_zeros: tuple[complex, ...] = ()
+    default_poles: tuple[complex, ...] = ()
 
 
 def loop_spec_from_name(loop: str) -> LoopSpec:
@@ -213,15 +217,32 @@ def _frequency_scaled(
     return _clean(n, d)
 
 
+#: PD zero of the ETS-VI loops' starting compensator (rad/s) and the crossover it aims at.
+ETS6_PD_ZERO = 0.05
+ETS6_CROSSOVER = 0.1
+
+
 def _ets6_plant(spec: LoopSpec) -> Plant:
-    try:
-        from flexctl.spacecraft import ets6_description, reduced_axis_tf  # type: ignore[attr-defined]
-    except ImportError:
-        raise ParameterError(
-            "--loop", f"ets6-{spec.axis}", "needs the ETS-VI reduced model (flexctl.spacecraft)"
-        ) from None
+    """Reduced attitude model (85)-(89) of ETS-VI, torque -> attitude of one axis.
+
+    The rigid double integrator plus the antisymmetric (attitude-coupled) paddle modes, at the
+    nominal paddle angle (180 deg). The starting compensator is a PD, ``K (s + a)`` with
+    ``a = ETS6_PD_ZERO`` and ``K`` (N m s/rad) putting the rigid-body crossover at
+    ``ETS6_CROSSOVER``, well below the first flexible mode.
+    """
+    from flexctl.spacecraft import ets6_description, reduced_axis_tf
+
     num, den = _num_den(reduced_axis_tf(ets6_description(), spec.axis))
-    return Plant(num=num, den=den, label=f"ETS-VI {spec.axis} (reduced model)")
+    wc, a = ETS6_CROSSOVER, ETS6_PD_ZERO
+    hf_gain = num[0]  # L0 ~ hf_gain / s^2 below the flexible modes
+    k = wc**2 / (abs(hf_gain) * abs(complex(a, wc)))
+    return Plant(
+        num=num,
+        den=den,
+        label=f"ETS-VI {spec.axis}: torque -> attitude, reduced model, PD start",
+        default_gain=float(k),
+        default_zeros=(complex(-a, 0.0),),
+    )
 
 
 @lru_cache(maxsize=128)

@@ -337,7 +337,9 @@ def balloon_gains(state: DesignState) -> tuple[float, float, float] | None:
 def initial_state(loop: LoopSpec) -> DesignState:
     """State on opening ``loop``: default gain, no compensator (balloon: the preset's default)."""
     plant = build_plant(loop)
-    state = DesignState(loop=loop, gain=plant.default_gain)
+    state = DesignState(
+        loop=loop, gain=plant.default_gain, zeros=plant.default_zeros, poles=plant.default_poles
+    )
     if loop.kind == "balloon":
         from flexctl.balloon.params import DEFAULT_COMPENSATORS
 
