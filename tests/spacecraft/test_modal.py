@@ -155,3 +155,27 @@ def test_cantilever_table(ets6):
     assert len(c) == 7 and c[0].name == "out-of-plane 1"
     assert c[1].effective_mass[0] == pytest.approx(7.127**2)
     assert c[1].effective_inertia[2] == pytest.approx(70.40**2)
+
+
+def test_full_vs_rotational_difference_is_translational_recoil(ets6):
+    """Antisymmetric modes: same in both models. Symmetric ones: the full model lifts them by the
+    body's translational recoil, omega^2 ~ omega_c^2 m / (m - 2 |delta0_j|^2) (closed form for a
+    single symmetric pair on a free mass; exact up to the coupling between modes through the
+    shared translation, which the 12 % allowance on the shift covers; the two lowest are within
+    0.2 %)."""
+    g = math.pi
+    full = {m.name: m for m in modal_table(assemble(ets6, g)).elastic}
+    rot = {m.name: m for m in modal_table(rotational_model(ets6, g)).elastic}
+    assert set(full) == set(rot)
+    d0 = ets6.appendages[0].modes.translational_coupling
+    names = list(ets6.appendages[0].modes.names)
+    for name, mf in full.items():
+        ratio = mf.frequency_hz / rot[name].frequency_hz
+        if mf.symmetry == "antisymmetric":
+            assert ratio == pytest.approx(1.0, abs=2e-4), name
+        else:
+            j = names.index(mf.cantilever)
+            lift = 1.0 / math.sqrt(1.0 - 2.0 * float(d0[:, j] @ d0[:, j]) / 1810.6)
+            assert ratio - 1.0 == pytest.approx(lift - 1.0, rel=0.12), name
+            if mf.cantilever in ("out-of-plane 1", "in-plane 1"):
+                assert ratio - 1.0 == pytest.approx(lift - 1.0, rel=2e-3), name
