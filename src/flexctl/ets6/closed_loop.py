@@ -210,6 +210,7 @@ class _Loop:
         self.tacho_phase = np.zeros((n, 4))
         self.angle_inc = np.zeros((n, 4))
         self.pending_seg: Any = None
+        self.wheel_h = setup.wheels.inertia * setup.wheels.distribution.T  # (4, 3) [N m s / rad/s]
         self.fine_step: int | None = None
         self.u_end = np.zeros((n, N_INPUTS))
         self.filt: Any = None
@@ -304,8 +305,7 @@ class _Loop:
             k, x=x, command=command, torque_cmd=torque_log, counts=counts,
             wheel_speed=self.wheel_speed, pulses=pulses, pitch_est=pitch_est,
             pitch_rate_est=self.filt.rate, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
-            momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ (
-                setup.wheels.inertia * setup.wheels.distribution.T),
+            momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ self.wheel_h,
         )
         if self.fine_step is not None:
             self.tel.record_fine(t_ticks // self.fine_step, t_s, x)
@@ -336,7 +336,12 @@ class _Loop:
                             np.concatenate(stop, axis=1))
         if apply:
             self.pending_seg = seg
-            self.u_end = prof.value_at(L - 1e-3)
+            if len(cols) == 1:  # thrusters only: on at the end of the cycle iff fired 250 ms
+                u_end = np.zeros((n, N_INPUTS))
+                u_end[:, THRUST_COLS] = self.forces * (stop[0] >= L)
+                self.u_end = u_end
+            else:
+                self.u_end = prof.value_at(L - 1e-3)
             if self.tel.inputs is not None:
                 self.tel.inputs.append(prof)
         return prof

@@ -32,9 +32,23 @@ def pd_wheels(setup: Ets6Setup, dtype: Any = np.float64) -> Controller:
     return PDController.from_bandwidth(inertia, 0.04, 0.7, actuator="wheels", dtype=dtype)
 
 
+def _control_mode(name: str) -> Callable[..., Controller]:
+    """Factory of a :mod:`flexctl.control` mode (imported on use: it imports this package)."""
+
+    def make(setup: Ets6Setup, dtype: Any = np.float64) -> Controller:
+        from flexctl.control.controllers import MODE_FACTORIES
+
+        return MODE_FACTORIES[name](setup, dtype)
+
+    return make
+
+
 MODES: dict[str, Callable[..., Controller]] = {
     "pd": pd_thrusters,
     "pd-wheel": pd_wheels,
+    "lqg": _control_mode("lqg"),
+    "freqshape": _control_mode("freqshape"),
+    "wheel": _control_mode("wheel"),
 }
 
 

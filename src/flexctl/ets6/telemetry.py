@@ -115,23 +115,14 @@ class Telemetry:
                pacc: NDArray[np.float64], momentum: NDArray[np.float64]) -> None:
         """Store row ``k`` (all arrays have the run axis first; angles in rad, SI)."""
         nd = x.shape[1] // 2
-        row = self.data[k]
-        d = np.degrees
-        row[:, 1:4] = d(x[:, 3:6])
-        row[:, 4:7] = d(x[:, nd + 3: nd + 6])
-        row[:, 7:10] = d(command)
-        row[:, 10:13] = torque_cmd
-        row[:, 13:19] = counts
-        row[:, 19:23] = wheel_speed * _RPM
-        row[:, 23:27] = pulses
-        row[:, 27] = d(pitch_est)
-        row[:, 28] = d(pitch_rate_est)
-        row[:, 29] = d(pitch_sensor)
-        row[:, 30] = d(riga)
-        row[:, 31:37] = pacc
-        row[:, 37:40] = x[:, 0:3]
-        row[:, 40:40 + nd - 6] = x[:, 6:nd]
-        row[:, 40 + nd - 6: 43 + nd - 6] = momentum
+        n = x.shape[0]
+        deg = 180.0 / np.pi
+        self.data[k, :, 1:] = np.concatenate([
+            x[:, 3:6] * deg, x[:, nd + 3: nd + 6] * deg, command * deg, torque_cmd, counts,
+            wheel_speed * _RPM, pulses,
+            np.stack([pitch_est, pitch_rate_est, pitch_sensor, riga], axis=1).reshape(n, 4) * deg,
+            pacc, x[:, 0:3], x[:, 6:nd], momentum,
+        ], axis=1)
 
     def frame(self, run: int = 0) -> pd.DataFrame:
         """The telemetry of one run as a DataFrame (counts and pulses as integers)."""
