@@ -157,6 +157,10 @@ def exact_crossings(sys: control.TransferFunction) -> list[tuple[float, float]]:
             if abs(step) <= abs(w) * Decimal("1e-45"):
                 break
         a, b = _dval(nrd, w), _dval(nid, w)
+        nabs = sum(abs(Decimal(x.numerator) / Decimal(x.denominator)) * abs(w) ** (len(num) - 1 - i)
+                   for i, x in enumerate(num))
+        if (a * a + b * b).sqrt() <= Decimal("1e-9") * nabs:
+            continue  # an open-loop zero on the axis (K = infinity), not a crossing
         k = -_dval(drd, w) / a if abs(a) >= abs(b) else -_dval(did, w) / b
         if k > 0 and not any(abs(float(w) - o) <= 1e-9 * o for o, _ in out):
             out.append((float(w), float(k)))
@@ -183,12 +187,17 @@ def pc_crossings(gains: np.ndarray, loci: np.ndarray) -> list[float]:
 
 
 def _timed(fn, repeat: int) -> tuple[float, object]:
+    """Median CPU time of this process (s) over ``repeat`` runs, and the last result.
+
+    CPU time rather than wall time: the benchmark machine is shared, and wall time mostly
+    measures the other users. Both engines are single-threaded here (small matrices).
+    """
     times = []
     out = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return statistics.median(times), out
 
 
@@ -207,7 +216,7 @@ def main() -> None:
     # warm-up (imports, caches) outside the timings
     root_locus_map(cases[0][1])
     control.root_locus_map(cases[0][1])
-    head = (f"{'system':34s} {'n':>3s} {'ncross':>6s} | {'t ours ms':>9s} {'t pc ms':>8s} "
+    head = (f"{'system':34s} {'n':>3s} {'ncross':>6s} | {'cpu ours':>9s} {'cpu pc':>8s} "
             f"{'ratio':>6s} | {'pts ours':>8s} {'pts pc':>6s} | {'Kerr ours':>9s} "
             f"{'Kerr pc':>9s} {'pc/ours':>9s}")
     print(head)
@@ -242,8 +251,9 @@ def main() -> None:
         print(f"{name:34s} {n:3d} {len(ref):6d} | {1e3 * t_ours:9.1f} {1e3 * t_pc:8.1f} "
               f"{t_ours / t_pc:6.1f} | {ours.gains.size:8d} {len(pc.gains):6d} | {eo:>9s} "
               f"{ep:>9s} {rat:>9s}")
-    print("\nratio = t ours / t pc; pc/ours = python-control's crossing-gain error over ours "
-          "(an exact 0 for ours is counted as 1.1e-16).")
+    print("\ncpu = median CPU time per locus (ms), ratio = ours / pc; pts = samples (gains);")
+    print("Kerr = worst relative crossing-gain error against the 50-digit reference; pc/ours =")
+    print("python-control's error over ours (an exact 0 for ours is counted as 1.1e-16).")
 
 
 if __name__ == "__main__":

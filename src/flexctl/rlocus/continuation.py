@@ -79,14 +79,16 @@ def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
     x, y = r.real, r.imag
     tol = 1e-7 * np.maximum(scale, np.abs(r))
     tol2 = np.where(tol > 0, tol * tol, 1e-300)[:, :, None]
-    d2 = np.square(x[:, :, None] - x[:, None, :]) + np.square(y[:, :, None] - y[:, None, :])
-    d2[d2 <= tol2] = np.inf
-    best = np.min(d2, axis=2)
+    d2 = np.square(x[:, :, None] - x[:, None, :])
+    d2 += np.square(y[:, :, None] - y[:, None, :])
+    np.putmask(d2, d2 <= tol2, np.inf)
+    best = d2.min(axis=2)
     if features.size:
         fx, fy = features.real, features.imag
-        e2 = np.square(x[:, :, None] - fx) + np.square(y[:, :, None] - fy)
-        e2[e2 <= tol2] = np.inf
-        best = np.minimum(best, np.min(e2, axis=2))
+        e2 = np.square(x[:, :, None] - fx)
+        e2 += np.square(y[:, :, None] - fy)
+        np.putmask(e2, e2 <= tol2, np.inf)
+        np.minimum(best, e2.min(axis=2), out=best)
     return np.asarray(np.sqrt(best))
 
 
