@@ -21,7 +21,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 # Main job: the analysis report(s), written into $(OUT)/
 demo: $(VENV)/.installed
 	$(BIN)/flexctl balloon analyze --out $(OUT)/balloon
-	$(BIN)/flexctl ets6 simulate --out $(OUT)/ets6
+	OPENBLAS_NUM_THREADS=1 $(BIN)/flexctl ets6 simulate --out $(OUT)/ets6
 
 # Lint, type-check and the default (fast) test suite
 test: $(VENV)/.installed-dev

@@ -1,3 +1,4 @@
+# ruff: noqa: E402  (BLAS threads are pinned before NumPy is imported)
 """Benchmark: the simulation engine and the ETS-VI closed loop, against baselines, in one process.
 
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
@@ -11,17 +12,26 @@ Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
    engine, a ``solve_ivp`` loop (one call per 0.25 s cycle), and ``control.input_output_response``
    (one call per cycle, the state carried over); with their attitude differences from ours.
 4. Telemetry memory for 2500 s at 4 Hz.
+
+BLAS is pinned to one thread (before NumPy loads) for ours and the baselines alike: every matrix
+here is at most 49 x 49, and on a shared machine a multi-threaded OpenBLAS makes one ``expm``
+100x slower (measured: 12 ms against 0.1 ms under a load of 6 on 2 cores).
 """
 
 from __future__ import annotations
 
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import time
 
+import control
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import control
 from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
 from flexctl.sim import Exact, InputProfile, RKGill, simulate
 
