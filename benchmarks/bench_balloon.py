@@ -11,10 +11,10 @@ from __future__ import annotations
 import time
 import warnings
 
+import control
 import numpy as np
 import scipy.linalg
 
-import control
 from flexctl.balloon import Compensator, model, preset
 from flexctl.balloon.params import DEFAULT_COMPENSATORS
 from flexctl.lti.responses import step_response

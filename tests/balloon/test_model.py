@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 import pytest
 
-import control
 from flexctl.balloon import Compensator, model, preset
 
 W = np.logspace(-1, 1.7, 60)

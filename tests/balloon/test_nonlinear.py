@@ -3,11 +3,11 @@ balance, and the ground-test switch-in."""
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 import scipy.integrate
 
-import control
 from flexctl.balloon import Compensator, model, preset
 from flexctl.balloon.nonlinear import simulate_nonlinear, swing_envelope
 from flexctl.balloon.params import DEFAULT_COMPENSATORS

@@ -245,13 +245,32 @@ def _expm_response(sys: control.LTI, t: NDArray[np.float64], kind: str) -> NDArr
     if n == 0:
         return np.full(t.shape, float(D[0, 0]) if kind == "step" else 0.0)
     if kind == "impulse":
-        E = scipy.linalg.expm(t[:, None, None] * A[None, :, :])
-        return np.einsum("ij,tjk,kl->t", C, E, B)
-    Maug = np.zeros((n + 1, n + 1))
-    Maug[:n, :n] = A
-    Maug[:n, n:] = B
-    E = scipy.linalg.expm(t[:, None, None] * Maug[None, :, :])
-    return np.einsum("ij,tj->t", C, E[:, :n, n]) + float(D[0, 0])
+        Mx, z0 = A, B[:, 0]
+    else:
+        Mx = np.zeros((n + 1, n + 1))
+        Mx[:n, :n] = A
+        Mx[:n, n:] = B
+        z0 = np.zeros(n + 1)
+        z0[n] = 1.0
+    Z = _expm_orbit(Mx, z0, t)
+    y = Z[:, :n] @ C[0]
+    return y if kind == "impulse" else y + float(D[0, 0])
+
+
+def _expm_orbit(
+    Mx: NDArray[np.float64], z0: NDArray[np.float64], t: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Rows expm(t_k Mx) z0. On a uniform grid: one expm per step, propagated (error grows
+    like k eps); otherwise one expm per time."""
+    dt = np.diff(t)
+    if t.size > 2 and np.all(dt > 0) and np.max(np.abs(dt - dt[0])) <= 1e-12 * abs(dt[0]):
+        Z = np.empty((t.size, z0.size))
+        Z[0] = scipy.linalg.expm(t[0] * Mx) @ z0
+        step = scipy.linalg.expm(dt[0] * Mx)
+        for k in range(1, t.size):
+            Z[k] = step @ Z[k - 1]
+        return Z
+    return np.array([scipy.linalg.expm(tk * Mx) @ z0 for tk in t])
 
 
 def _modal(sys: control.StateSpace) -> tuple[PartialFractions, float]:
