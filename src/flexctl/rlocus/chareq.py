@@ -64,6 +64,10 @@ class CharEquation(Protocol):
         """Relative residual of roots ``r`` (shape ``(M, n)``) at ``gains`` (shape ``(M,)``)."""
         ...
 
+    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
+        """Relative residuals and ``d chi / ds``."""
+        ...
+
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         """``h = N'/N - D'/D`` (zero at breakaway points) and ``h'``."""
         ...
@@ -158,11 +162,15 @@ class CoefficientEquation:
         return np.asarray(np.linalg.eigvals(comp), complex)
 
     def residual(self, r: CArr, gains: FArr) -> FArr:
+        return self.residual_slope(r, gains)[0]
+
+    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
+        """Relative residuals and ``d chi / ds`` at roots ``r`` (M, n), gains (M,)."""
         k = np.asarray(gains, float)[:, None]
-        f, _ = self.f_df(r, k)
+        f, df = self.f_df(r, k)
         ar = np.abs(r)
         scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
-        return np.asarray(np.abs(f) / np.where(scale > 0, scale, 1.0))
+        return np.asarray(np.abs(f) / np.where(scale > 0, scale, 1.0)), df
 
     def snap(self, r: CArr, gains: FArr) -> CArr:
         """Set structural roots exactly: ``s = 0`` with the multiplicity of the trailing zero
@@ -287,6 +295,11 @@ class FactoredEquation:
             rows = np.flatnonzero(dist[np.arange(r.shape[0]), j] <= tol)
             r[rows, j[rows]] = v
         return r
+
+    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
+        """Relative residuals and ``d chi / ds`` at roots ``r`` (M, n), gains (M,)."""
+        _, df = self.f_df(r, np.asarray(gains, float)[:, None])
+        return self.residual(r, gains), df
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         s = np.asarray(s, complex)

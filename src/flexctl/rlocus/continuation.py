@@ -41,24 +41,22 @@ class RootProvider:
 
     Attributes
     ----------
-    seeds : callable (M,) -> (M, n)
-        Polished roots from scratch (eigenvalues + Newton).
-    refine : callable ((M, n) guesses, (M,) params) -> ((M, n) roots, (M,) ok)
+    seeds : callable (M,) -> ((M, n) roots, (M, n) velocities or None)
+        Polished roots from scratch (eigenvalues + Newton), with ``dr/dp`` when available
+        (None: zero-order predictor).
+    refine : callable ((M, n) guesses, (M,) params) -> ((M, n) roots, (M,) ok, velocities)
         Polished roots from guesses; ``ok`` False where the caller must fall back to ``seeds``.
     residual : callable ((M, n), (M,)) -> (M, n)
         Relative residuals.
-    velocity : callable or None
-        ``dr/dp`` at roots ``(M, n)`` and params ``(M,)``; None for a zero-order predictor.
     features : ndarray of complex
         Fixed feature points for the local scale (open-loop poles and zeros).
     scale : float
         Problem scale for the coincidence tolerance (rad/s).
     """
 
-    seeds: Callable[[FArr], CArr]
-    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_]]]
+    seeds: Callable[[FArr], tuple[CArr, CArr | None]]
+    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_], CArr | None]]
     residual: Callable[[CArr, FArr], FArr]
-    velocity: Callable[[CArr, FArr], CArr] | None
     features: CArr
     scale: float
 
@@ -144,10 +142,9 @@ def continue_roots(
 ) -> ContinuationResult:
     """Run the adaptive continuation on the sorted parameter ``grid``; see the module docstring."""
     g = np.asarray(grid, float)
-    r = prov.seeds(g)
+    r, vel = prov.seeds(g)
     converged = False
     sc = local_scales(r, prov.features, prov.scale)
-    vel = None if prov.velocity is None else prov.velocity(r, g)
     perm, ratio = _segment_data(prov, g, r, sc, vel, np.arange(g.size - 1))
     ratio = ratio / max_rel_step
     for _ in range(max_passes):
@@ -194,14 +191,15 @@ def continue_roots(
             herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
                     + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
             guess = np.where(good, herm, guess)
-        nr, ok = prov.refine(guess, ng)
+        nr, ok, nvel = prov.refine(guess, ng)
         if not np.all(ok):
             fb = np.flatnonzero(~ok)
-            seeded = prov.seeds(ng[fb])
+            seeded, svel = prov.seeds(ng[fb])
             pm = match(guess[fb], seeded)
             nr[fb] = np.take_along_axis(seeded, pm, axis=1)
+            if nvel is not None and svel is not None:
+                nvel[fb] = np.take_along_axis(svel, pm, axis=1)
         nsc = local_scales(nr, prov.features, prov.scale)
-        nvel = None if prov.velocity is None else prov.velocity(nr, ng)
         # merge
         allg = np.concatenate([g, ng])
         order = np.argsort(allg, kind="stable")

@@ -59,8 +59,10 @@ def _nearest(r: CArr) -> FArr:
 
 def polish_roots(
     eq: Eq, r: CArr, gains: FArr, iters: int = 8, nearest: FArr | None = None
-) -> tuple[CArr, FArr]:
-    """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,); return roots, residuals.
+) -> tuple[CArr, FArr, CArr]:
+    """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,).
+
+    Returns the roots, their relative residuals and ``d chi / ds`` there (for the predictor).
 
     A Newton step is accepted only where it lowers ``|D + K N|``, and it is limited to a quarter
     of the distance to the nearest other root, so a root cannot jump to a neighbour.
@@ -92,42 +94,44 @@ def polish_roots(
         df[rows] = np.where(better, dfc, df[rows])
         f[rows] = np.where(better, fc, 0.0)  # no improvement: at rounding level, done
     r = eq.snap(r, kk)
-    return r, eq.residual(r, kk)
+    res, dchi = eq.residual_slope(r, kk)
+    return r, res, dchi
 
 
-def _velocity(eq: Eq, r: CArr, gains: FArr) -> CArr:
-    k = np.asarray(gains, float)[:, None]
-    _, df = eq.f_df(r, k)
-    nn = eq.num_at(r)
+def _velocity(eq: Eq, r: CArr, dchi: CArr) -> CArr:
+    """``dr/dK = -N(r) / chi'(r)``."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        v = -nn / df
+        v = -eq.num_at(r) / dchi
     return np.asarray(v)
 
 
 def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
-    def seeds(g: FArr) -> CArr:
+    def seeds(g: FArr) -> tuple[CArr, CArr]:
         g = np.asarray(g, float)
         out = np.empty((g.size, eq.n), complex)
+        dchi = np.empty((g.size, eq.n), complex)
         zero = g == 0.0
         if np.any(~zero):
             raw = eq.seed_roots(g[~zero])
-            out[~zero], _ = polish_roots(eq, raw, g[~zero])
+            out[~zero], _, dchi[~zero] = polish_roots(eq, raw, g[~zero])
         if np.any(zero):
             if isinstance(eq, FactoredEquation):
                 out[zero] = eq.poles[None, :]
+                dchi[zero] = eq.f_df(out[zero], np.zeros((int(np.sum(zero)), 1)))[1]
             else:
                 raw = eq.seed_roots(np.zeros(1))
-                pol, _ = polish_roots(eq, raw, np.zeros(1))
+                pol, _, dc = polish_roots(eq, raw, np.zeros(1))
                 out[zero] = pol
-        return out
+                dchi[zero] = dc
+        return out, _velocity(eq, out, dchi)
 
     return seeds
 
 
 def _refine(eq: Eq) -> Any:
-    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_]]:
+    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr]:
         near = _nearest(guess)
-        r, res = polish_roots(eq, guess, g, nearest=near)
+        r, res, dchi = polish_roots(eq, guess, g, nearest=near)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
         # Two roots can only have collapsed onto one if one of them moved by >= 0.45 of the
@@ -140,7 +144,7 @@ def _refine(eq: Eq) -> Any:
             iu = np.triu_indices(n, 1)
             collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
             ok[sus] &= ~collapse
-        return r, ok
+        return r, ok, _velocity(eq, r, dchi)
 
     return refine
 
@@ -313,7 +317,7 @@ def root_locus_map(
             k_end = limit * (1.0 - 1e-3)
         else:
             for _ in range(60):
-                if _at_end(work, asy, seeds_fn(np.array([k_end]))[0], tol):
+                if _at_end(work, asy, seeds_fn(np.array([k_end]))[0][0], tol):
                     break
                 k_end *= 4.0
         if spec_gains:
@@ -335,18 +339,18 @@ def root_locus_map(
     snap = _snap_special(brk, crs, features)
     refine_fn = _refine(eq)
 
-    def seeds_snapped(g: FArr) -> CArr:
-        return snap(seeds_fn(g), g)
+    def seeds_snapped(g: FArr) -> tuple[CArr, CArr]:
+        r, v = seeds_fn(g)
+        return snap(r, g), v
 
-    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_]]:
-        r, ok = refine_fn(guess, g)
-        return snap(r, g), ok
+    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr]:
+        r, ok, v = refine_fn(guess, g)
+        return snap(r, g), ok, v
 
     prov = RootProvider(
         seeds=seeds_snapped,
         refine=refine_snapped,
         residual=eq.residual,
-        velocity=lambda r, g: _velocity(eq, r, g),
         features=features,
         scale=scale if scale > 0 else 1.0,
     )
@@ -354,7 +358,7 @@ def root_locus_map(
 
     def roots_at(k: float) -> CArr:
         kk = k * sign
-        return np.asarray(seeds_fn(np.array([kk]))[0])
+        return np.asarray(seeds_fn(np.array([kk]))[0][0])
 
     return RootLocusData(
         gains=np.where(res.params == 0.0, 0.0, sign * res.params),

@@ -165,7 +165,7 @@ def parameter_locus(
 
     if form == "polynomial":
 
-        def seeds(ps: FArr) -> CArr:
+        def seeds(ps: FArr) -> tuple[CArr, None]:
             c = values(ps)
             c = c / c[:, :1]
             n = c.shape[1] - 1
@@ -175,9 +175,9 @@ def parameter_locus(
                 i = np.arange(n - 1)
                 comp[:, i + 1, i] = 1.0
             r = np.asarray(np.linalg.eigvals(comp), complex)
-            return _poly_polish(c, r)[0]
+            return _poly_polish(c, r)[0], None
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_]]:
+        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None]:
             c = values(ps)
             c = c / c[:, :1]
             r, res = _poly_polish(c, guess)
@@ -188,7 +188,7 @@ def parameter_locus(
                 dr = np.abs(r[:, iu[0]] - r[:, iu[1]])
                 dg = np.abs(guess[:, iu[0]] - guess[:, iu[1]])
                 ok &= ~np.any(dr < 1e-3 * dg, axis=1)
-            return r, ok
+            return r, ok, None
 
         def residual(r: CArr, ps: FArr) -> FArr:
             c = values(ps)
@@ -196,12 +196,13 @@ def parameter_locus(
 
     else:
 
-        def seeds(ps: FArr) -> CArr:
-            return np.asarray(np.linalg.eigvals(values(ps)), complex)
+        def seeds(ps: FArr) -> tuple[CArr, None]:
+            return np.asarray(np.linalg.eigvals(values(ps)), complex), None
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_]]:
-            r = seeds(ps)
-            return np.take_along_axis(r, match(guess, r), axis=1), np.ones(ps.size, bool)
+        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None]:
+            r, _ = seeds(ps)
+            perm = match(guess, r)
+            return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None
 
         def residual(r: CArr, ps: FArr) -> FArr:
             a = values(ps).astype(complex)
@@ -212,10 +213,10 @@ def parameter_locus(
             return np.asarray(smin / np.where(nrm > 0, nrm, 1.0))
 
     grid = np.linspace(lo, hi, n_initial)
-    first = seeds(grid[:1])
+    first, _ = seeds(grid[:1])
     scale = max(float(np.max(np.abs(first))), float(np.max(np.abs(feats), initial=0.0)), 1e-300)
     prov = RootProvider(
-        seeds=seeds, refine=refine, residual=residual, velocity=None, features=feats, scale=scale
+        seeds=seeds, refine=refine, residual=residual, features=feats, scale=scale
     )
     res = continue_roots(prov, grid, max_rel_step=rel, geometric=False)
     return ParameterLocusData(params=res.params, roots=res.roots, residuals=res.residuals)
