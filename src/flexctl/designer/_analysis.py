@@ -31,6 +31,11 @@ __all__ = [
 
 Poly = tuple[float, ...]
 
+#: Largest relative root move between locus samples drawn by the designer (engine default 0.02).
+DISPLAY_STEP = 0.05
+#: The same for the faint robustness-overlay loci.
+OVERLAY_STEP = 0.1
+
 
 @dataclass(frozen=True)
 class LocusLines:
@@ -85,14 +90,19 @@ def _sys(num: Poly, den: Poly) -> Any:
 
 @lru_cache(maxsize=256)
 def _locus_data(num: Poly, den: Poly) -> RootLocusData:
-    """The :class:`flexctl.rlocus.RootLocusData` of ``num/den`` (cached on the coefficients)."""
-    return root_locus_map((np.asarray(num), np.asarray(den)))
+    """The :class:`flexctl.rlocus.RootLocusData` of ``num/den`` (cached on the coefficients).
+
+    Sampled with :data:`DISPLAY_STEP` (largest root move between samples, relative to its local
+    scale) instead of the engine's 2 % default: the drawing does not need more, and the gain
+    read-out (``at(s)``) and the closed-loop poles (``roots_at``) are exact at any sampling.
+    """
+    return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=DISPLAY_STEP)
 
 
 @lru_cache(maxsize=256)
 def _overlay_data(num: Poly, den: Poly) -> RootLocusData:
-    """A coarser locus (5 % steps) for the faint robustness overlay."""
-    return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=0.05)
+    """A coarser locus (:data:`OVERLAY_STEP`) for the faint robustness overlay."""
+    return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=OVERLAY_STEP)
 
 
 def overlay_locus(num: Poly, den: Poly) -> LocusLines:
