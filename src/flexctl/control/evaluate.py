@@ -1,0 +1,304 @@
+"""Evaluation of the ETS-VI control modes from closed-loop runs (pure functions on telemetry).
+
+* :func:`step_metrics` -- per axis, on one command step: rise time (10 % -> 90 % of the step),
+  settling time (last time outside ``+-band`` of the command, from the step), overshoot [% of
+  the step], steady error (mean error over the last 10 % of the window) [deg];
+* :func:`first_step_metrics` -- the above on the first positive step of each axis' command
+  (the ``"step_metrics"`` of ``flexctl ets6 simulate --json``), with :func:`simulate_extras`
+  adding ``"stable"`` from the design record;
+* :func:`pointing_stability` -- RMS attitude error over consecutive 50 s windows after settling
+  (each command segment from ``settle_s`` after its step to its end) [deg]: worst and mean;
+* :func:`impulse_metrics` -- response to an angular-impulse disturbance: peak deviation [deg]
+  and time to return within 10 % of the peak [s];
+* :func:`run_metrics` -- fuel (total thruster on-time [s]), peak wheel speeds [rpm], wheel
+  momentum [N m s];
+* :func:`run_mode`, :func:`compare_modes`, :func:`precision_comparison`, :func:`gamma_sweep` --
+  the runs behind ``flexctl ets6 compare`` (the source's next steps 1-3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from flexctl import _validate as v
+from flexctl.control.loop import AXES, loop_model
+from flexctl.control.requirements import Requirements
+from flexctl.errors import ParameterError
+
+__all__ = [
+    "StepMetrics",
+    "step_metrics",
+    "first_step_metrics",
+    "simulate_extras",
+    "pointing_stability",
+    "impulse_metrics",
+    "run_metrics",
+    "run_mode",
+    "compare_modes",
+    "precision_comparison",
+    "gamma_sweep",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Step-response figures of one axis.
+
+    Attributes
+    ----------
+    rise_time_s, settling_time_s : float
+        [s] from the step (nan if never reached / inf if never settled).
+    overshoot_pct : float
+        Peak beyond the final command, % of the step size.
+    steady_error_deg : float
+        Mean error over the last 10 % of the window [deg].
+    """
+
+    rise_time_s: float
+    settling_time_s: float
+    overshoot_pct: float
+    steady_error_deg: float
+
+    def as_dict(self) -> dict[str, float | None]:
+        """JSON-ready (non-finite -> None)."""
+        def clean(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+        return {"rise_time_s": clean(self.rise_time_s),
+                "settling_time_s": clean(self.settling_time_s),
+                "overshoot_pct": clean(self.overshoot_pct),
+                "steady_error_deg": clean(self.steady_error_deg)}
+
+
+def step_metrics(t_s: Array, y_deg: Array, start_deg: float, target_deg: float, t0_s: float,
+                 t1_s: float, band_deg: float) -> StepMetrics:
+    """Metrics of ``y`` responding to a command step ``start -> target`` at ``t0`` (window to t1).
+
+    Parameters
+    ----------
+    t_s, y_deg : ndarray (N,)
+        Time [s] and response [deg].
+    start_deg, target_deg : float
+        Command before / after the step [deg] (must differ).
+    t0_s, t1_s : float
+        Step time and end of the window [s], t0 < t1.
+    band_deg : float
+        Settling band half-width [deg].
+    """
+    t = np.asarray(t_s, dtype=float)
+    y = np.asarray(y_deg, dtype=float)
+    if t.shape != y.shape or t.ndim != 1:
+        raise ParameterError("y_deg", y.shape, f"must match t_s {t.shape}", show_value=False)
+    step = float(target_deg) - float(start_deg)
+    if step == 0.0:
+        raise ParameterError("target_deg", target_deg, "must differ from start_deg")
+    if not t0_s < t1_s:
+        raise ParameterError("t1_s", t1_s, f"must be > t0_s = {t0_s:g}")
+    band = v.positive("band_deg", band_deg)
+    sel = (t >= t0_s) & (t < t1_s)
+    if np.count_nonzero(sel) < 3:
+        raise ParameterError("t_s", "window", "needs at least 3 samples in [t0, t1)")
+    tw, yw = t[sel] - t0_s, y[sel]
+    frac = (yw - start_deg) / step
+    i10 = np.flatnonzero(frac >= 0.1)
+    i90 = np.flatnonzero(frac >= 0.9)
+    rise = float(tw[i90[0]] - tw[i10[0]]) if i10.size and i90.size else float("nan")
+    outside = np.flatnonzero(np.abs(yw - target_deg) > band)
+    if outside.size == 0:
+        settle = 0.0
+    elif outside[-1] == yw.size - 1:
+        settle = float("inf")
+    else:
+        settle = float(tw[outside[-1] + 1])
+    overshoot = max(0.0, float(np.max(frac)) - 1.0) * 100.0
+    tail = yw[int(0.9 * yw.size):]
+    return StepMetrics(rise, settle, overshoot, float(np.mean(tail) - target_deg))
+
+
+def _segments(t: Array, cmd: Array) -> list[tuple[float, float, float, float]]:
+    """(t_start, t_end, value_before, value) of each constant command segment (first at t[0])."""
+    change = np.flatnonzero(np.diff(cmd) != 0.0) + 1
+    starts = np.r_[0, change]
+    ends = np.r_[change, t.size]
+    out = []
+    for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        before = 0.0 if k == 0 else float(cmd[starts[k - 1]])
+        t_end = float(t[b]) if b < t.size else float(t[-1]) + (t[1] - t[0])
+        out.append((float(t[a]), t_end, before, float(cmd[a])))
+    return out
+
+
+def first_step_metrics(frame: pd.DataFrame, band_deg: float = 0.01) -> dict[str, dict[str, Any]]:
+    """``"step_metrics"``: per axis, the metrics of the first positive command step.
+
+    The response starts from the attitude at the step (the initial attitude for a step at
+    ``t = 0``); the window ends at the next command change.
+    """
+    t = frame["t_s"].to_numpy()
+    out: dict[str, dict[str, Any]] = {}
+    for ax in AXES:
+        cmd = frame[f"{ax}_cmd_deg"].to_numpy()
+        y = frame[f"{ax}_deg"].to_numpy()
+        seg = next(((a, b, s0, s1) for a, b, s0, s1 in _segments(t, cmd) if s1 > s0), None)
+        if seg is None:
+            out[ax] = StepMetrics(*(float("nan"),) * 4).as_dict()
+            continue
+        a, b, s0, s1 = seg
+        out[ax] = step_metrics(t, y, s0, s1, a, b, band_deg).as_dict()
+    return out
+
+
+def simulate_extras(mode: str, setup: Any, frame: pd.DataFrame,
+                    requirements: Requirements | None = None) -> dict[str, Any]:
+    """``{"step_metrics": ..., "stable": ...}`` for ``flexctl ets6 simulate --json``.
+
+    ``stable`` comes from the design record of a :mod:`flexctl.control` mode (the nominal full
+    discrete loop inside ``max_radius``) and is None for other modes.
+    """
+    from flexctl.control.controllers import DESIGNS, design_mode
+
+    req = requirements or Requirements()
+    stable = None
+    if mode in DESIGNS:
+        _, rec = design_mode(mode, setup.description, req, loci=False)
+        stable = rec.stable
+    return {"step_metrics": first_step_metrics(frame, req.settle_band_deg), "stable": stable}
+
+
+def pointing_stability(frame: pd.DataFrame, settle_s: float = 150.0, window_s: float = 50.0
+                       ) -> dict[str, dict[str, float | None]]:
+    """RMS attitude error over ``window_s`` windows after settling, per axis [deg]."""
+    v.nonnegative("settle_s", settle_s)
+    w = v.positive("window_s", window_s)
+    t = frame["t_s"].to_numpy()
+    out: dict[str, dict[str, float | None]] = {}
+    for ax in AXES:
+        cmd = frame[f"{ax}_cmd_deg"].to_numpy()
+        err = frame[f"{ax}_deg"].to_numpy() - cmd
+        rms = []
+        for a, b, _, _ in _segments(t, cmd):
+            s = a + settle_s
+            while s + w <= b + 1e-9:
+                sel = (t >= s) & (t < s + w)
+                if np.any(sel):
+                    rms.append(float(np.sqrt(np.mean(err[sel] ** 2))))
+                s += w
+        out[ax] = {"worst_rms_deg": max(rms) if rms else None,
+                   "mean_rms_deg": float(np.mean(rms)) if rms else None,
+                   "n_windows": float(len(rms))}
+    return out
+
+
+def impulse_metrics(frame: pd.DataFrame, t_impulse_s: float, axis: str) -> dict[str, float | None]:
+    """Peak deviation [deg] after an impulse at ``t_impulse_s`` and the time back within 10 %."""
+    v.one_of("axis", axis, AXES)
+    t = frame["t_s"].to_numpy()
+    err = (frame[f"{axis}_deg"] - frame[f"{axis}_cmd_deg"]).to_numpy()
+    sel = t >= t_impulse_s
+    if np.count_nonzero(sel) < 3:
+        raise ParameterError("t_impulse_s", t_impulse_s, "must leave samples after it")
+    e = err[sel] - err[np.flatnonzero(sel)[0]]
+    tt = t[sel] - t_impulse_s
+    peak = float(np.max(np.abs(e)))
+    if peak == 0.0:
+        return {"peak_deg": 0.0, "recovery_time_s": 0.0}
+    out = np.flatnonzero(np.abs(e) > 0.1 * peak)
+    rec = float(tt[out[-1] + 1]) if out.size and out[-1] + 1 < tt.size else None
+    return {"peak_deg": peak, "recovery_time_s": rec}
+
+
+def run_metrics(frame: pd.DataFrame, count_s: float = 0.001) -> dict[str, Any]:
+    """Fuel (thruster on-time [s]), peak wheel speeds [rpm] and wheel momentum [N m s]."""
+    counts = frame[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()
+    speeds = frame[[f"wheel_speed_rpm_{i}" for i in range(1, 5)]].to_numpy()
+    return {"thruster_on_time_s": float(counts[:-1].sum() * count_s),
+            "peak_wheel_speed_rpm": np.abs(speeds).max(axis=0).tolist()}
+
+
+def run_mode(mode: str, *, duration_s: float = 2500.0, seed: int = 0, dtype: Any = np.float64,
+             paddle_angle_deg: float = 180.0, disturbances: Sequence[Any] = (),
+             zero_commands: bool = False) -> Any:
+    """One closed-loop run of ``mode`` (exact integrator); returns (setup, telemetry)."""
+    from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
+    from flexctl.ets6.scenario import CommandSchedule, default_schedule
+
+    cmds = default_schedule(duration_s)
+    if zero_commands:
+        cmds = CommandSchedule(tuple((0.0,) for _ in AXES), tuple((0.0,) for _ in AXES))
+    sc = Scenario(duration_s=duration_s, commands=cmds, seed=seed,
+                  paddle_angle_deg=paddle_angle_deg, disturbances=tuple(disturbances))
+    setup = make_setup(sc)
+    ctl = make_controller(mode, setup, dtype)
+    return setup, run_closed_loop(setup, ctl, make_integrator("exact", sc))
+
+
+def compare_modes(modes: Sequence[str] = ("lqg", "freqshape", "wheel"), *,
+                  duration_s: float = 2500.0, seed: int = 0, impulse_nms: float = 0.5,
+                  requirements: Requirements | None = None) -> pd.DataFrame:
+    """The comparison table: one row per mode and axis (step, impulse, pointing, fuel, wheels)."""
+    from flexctl.ets6.scenario import Disturbance
+
+    req = requirements or Requirements()
+    rows = []
+    for mode in modes:
+        _, tel = run_mode(mode, duration_s=duration_s, seed=seed)
+        fr = tel.frame()
+        sm = first_step_metrics(fr, req.settle_band_deg)
+        ps = pointing_stability(fr, window_s=req.pointing_window_s)
+        rm = run_metrics(fr)
+        for i, ax in enumerate(AXES):
+            e = np.eye(3)[i] * impulse_nms
+            dist = Disturbance(kind="impulse", t_s=50.0,
+                               impulse_nms=(float(e[0]), float(e[1]), float(e[2])),
+                               duration_s=0.01)
+            _, tel_i = run_mode(mode, duration_s=400.0, seed=seed, disturbances=(dist,),
+                                zero_commands=True)
+            im = impulse_metrics(tel_i.frame(), 50.0, ax)
+            rows.append({"mode": mode, "axis": ax, **{f"step_{k}": x for k, x in sm[ax].items()},
+                         "impulse_peak_deg": im["peak_deg"],
+                         "impulse_recovery_s": im["recovery_time_s"],
+                         "pointing_worst_rms_deg": ps[ax]["worst_rms_deg"],
+                         "pointing_mean_rms_deg": ps[ax]["mean_rms_deg"],
+                         "thruster_on_time_s": rm["thruster_on_time_s"],
+                         "peak_wheel_speed_rpm": max(rm["peak_wheel_speed_rpm"])})
+    return pd.DataFrame(rows)
+
+
+def precision_comparison(mode: str, *, duration_s: float = 600.0, seed: int = 0
+                         ) -> dict[str, float]:
+    """float32 vs float64 controller arithmetic: max |attitude difference| [deg], fuel change."""
+    _, t64 = run_mode(mode, duration_s=duration_s, seed=seed, dtype=np.float64)
+    _, t32 = run_mode(mode, duration_s=duration_s, seed=seed, dtype=np.float32)
+    f64, f32 = t64.frame(), t32.frame()
+    cols = [f"{a}_deg" for a in AXES]
+    diff = np.abs(f64[cols].to_numpy() - f32[cols].to_numpy()).max(axis=0)
+    return {"max_attitude_diff_deg_" + a: float(d) for a, d in zip(AXES, diff, strict=True)} | {
+        "fuel_float64_s": run_metrics(f64)["thruster_on_time_s"],
+        "fuel_float32_s": run_metrics(f32)["thruster_on_time_s"]}
+
+
+def gamma_sweep(mode: str, gammas_deg: Sequence[float], requirements: Requirements | None = None
+                ) -> list[dict[str, float]]:
+    """Spectral radius of the full loop at each paddle angle, controller designed at 180 deg."""
+    from flexctl.control.controllers import design_mode
+    from flexctl.control.record import _radius
+    from flexctl.spacecraft import assemble
+
+    req = requirements or Requirements()
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    ctl, _ = design_mode(mode, desc, req, analyse=False)
+    out = []
+    for g in gammas_deg:
+        lm = loop_model(assemble(desc, math.radians(float(g))), ctl)
+        out.append({"gamma_deg": float(g), "spectral_radius": _radius(lm.eigenvalues())})
+    return out

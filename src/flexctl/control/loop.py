@@ -1,0 +1,415 @@
+"""Linear discrete closed loop of the ETS-VI: full 20-DOF plant + actuator + sensors + controller.
+
+Everything is sampled at the control period ``dt`` (0.25 s) and evaluated at the sampling instants
+``t_k = k dt``, in the order of the simulator (:mod:`flexctl.ets6.closed_loop`):
+
+1. plant ``x_p[k+1] = A_d x_p[k] + B_d w[k]`` -- the full hybrid model assembled at the paddle
+   angle, ZOH over ``dt``; ``w`` is the commanded torque through the thrusters' linearisation
+   (thruster modes) or the body torque of the wheels [N m] (wheel mode), held over the cycle.
+   The CG translation ``x, x'`` (6 of the 40 states) is dropped after checking that no other
+   state depends on it: its eigenvalues are the orbital drift at ``z = 1``, uncontrolled by
+   attitude control; its coupling *into* the modes (``eps``, thrust forces) is kept;
+2. sensors: roll and yaw angle and rate ideal (IRU); pitch angle and rate through the linear pitch
+   filter (108)-(111) driven by the true pitch angle and rate (noise, LSB and the orbit-rate bias
+   are not part of the linear loop);
+3. controller ``x_c[k+1] = A_c x_c + B_c y``, ``c = C_c x_c + D_c y`` (its own one-period delay is
+   part of its matrices, see :mod:`flexctl.control.observer`);
+4. actuator linearisation:
+
+   * thrusters -- axis ``a`` commanded ``c_a`` [N m] fires its + unit for ``c_a / T_max,a * 250``
+     counts (or its - unit for a negative command): the mean thrust over the cycle is
+     ``f c_a / T_max,a``. The linear model uses the mean of the two one-sided slopes,
+     ``+f / (2 T_max,a)`` on the + unit and ``-f / (2 T_max,a)`` on the - unit, so the body
+     torque *and force* (every firing pushes the satellite) of both units enter; the pulse is
+     replaced by its cycle average (ZOH). The minimum pulse, even-count rounding and saturation
+     are covered by a describing-function gain ``k_pwm`` in ``[low, 1]`` (see
+     :class:`Perturbation`);
+   * wheels -- the speed loop (97)-(100) as modelled: ``J w^h += -H^+ c dt``;
+     ``T^m = K^t K^c K^w (J w^h - J w^p)`` with the tachometer's ``w^p`` = the wheel speed
+     averaged over the cycle just ended (exact for the linear motion); ``J w' = T^m``; body
+     torque ``-H T^m`` held over the cycle. Friction and the 8-bit quantisation are left out
+     (the quantiser gain ``K^t K^c = 1.2`` is kept).
+
+Perturbations of the robustness grid scale the modal frequencies (``K`` by ``f^2``, ``D`` by
+``f d``), the modal damping (``D``), the rigid inertia block of ``M`` and the thrust.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+from flexctl import _validate as v
+from flexctl.actuators.thrusters import ThrusterParams, unit_force_matrix, unit_torque_matrix
+from flexctl.errors import ParameterError
+from flexctl.spacecraft import HybridModel, SpacecraftDescription
+from flexctl.spacecraft.statespace import zoh
+
+__all__ = [
+    "AXES",
+    "MEASUREMENTS",
+    "Perturbation",
+    "DiscreteController",
+    "LoopModel",
+    "perturbed_model",
+    "thruster_params",
+    "thruster_linearisation",
+    "pitch_filter_matrices",
+    "wheel_loop_matrices",
+    "loop_model",
+    "assemble_loop",
+    "actuator_matrices",
+]
+
+Array = NDArray[np.float64]
+AXES = ("roll", "pitch", "yaw")
+MEASUREMENTS = ("roll", "pitch", "yaw", "roll_rate", "pitch_rate", "yaw_rate")
+Actuator = Literal["thrusters", "wheels"]
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Multiplicative plant perturbation of the robustness grid (1 = nominal).
+
+    Parameters
+    ----------
+    thruster_force : float
+        Thrust scale [-].
+    modal_frequency : float
+        Scale of every flexible-mode frequency [-].
+    modal_damping : float
+        Scale of every flexible-mode damping ratio [-].
+    inertia : float
+        Scale of the rigid inertia block of M [-].
+    pwm_gain : float
+        Describing-function gain of the PWM relative to the linearised slope [-].
+    """
+
+    thruster_force: float = 1.0
+    modal_frequency: float = 1.0
+    modal_damping: float = 1.0
+    inertia: float = 1.0
+    pwm_gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v.positive(f"perturbation.{f.name}", getattr(self, f.name))
+
+    def as_dict(self) -> dict[str, float]:
+        """JSON-ready."""
+        return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteController:
+    """A discrete state-space controller ``x+ = A x + B y``, ``c = C x + D y``.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        Shapes (n, n), (n, 6), (3, n), (3, 6).
+    dt : float
+        Sampling period [s].
+    actuator : {"thrusters", "wheels"}
+        Where the torque command ``c`` [N m] (roll, pitch, yaw) goes.
+    name : str
+        Mode name.
+
+    Notes
+    -----
+    The input ``y`` is the measurement error ``[theta - theta_cmd (3) [rad]; rate (3) [rad/s]]``
+    in the body axes (roll, pitch, yaw), :data:`MEASUREMENTS`.
+    """
+
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    dt: float
+    actuator: str
+    name: str
+
+    def __post_init__(self) -> None:
+        n = self.A.shape[0]
+        for field, arr, shape in (("A", self.A, (n, n)), ("B", self.B, (n, 6)),
+                                  ("C", self.C, (3, n)), ("D", self.D, (3, 6))):
+            v.matrix_shape(f"controller.{field}", arr, shape)
+        v.positive("controller.dt", self.dt)
+        v.one_of("controller.actuator", self.actuator, ("thrusters", "wheels"))
+
+    @property
+    def n_states(self) -> int:
+        """Controller order."""
+        return int(self.A.shape[0])
+
+    def ss(self) -> control.StateSpace:
+        """python-control discrete ``StateSpace`` with named signals."""
+        return control.ss(self.A, self.B, self.C, self.D, self.dt,
+                          inputs=list(MEASUREMENTS), outputs=[f"T_{a}" for a in AXES])
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready matrices."""
+        return {"name": self.name, "actuator": self.actuator, "dt": self.dt,
+                "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
+                "D": self.D.tolist()}
+
+
+def perturbed_model(model: HybridModel, p: Perturbation) -> HybridModel:
+    """The hybrid model with scaled modal frequencies, damping and rigid inertia."""
+    nr = model.n_rigid
+    mm, dd, kk = model.M.copy(), model.D.copy(), model.K.copy()
+    fl = slice(nr, model.n_dof)
+    kk[fl, fl] *= p.modal_frequency**2
+    dd[fl, fl] *= p.modal_frequency * p.modal_damping
+    mm[3:6, 3:6] *= p.inertia
+    return dataclasses.replace(model, M=mm, D=dd, K=kk)
+
+
+def thruster_params(desc: SpacecraftDescription) -> ThrusterParams:
+    """:class:`ThrusterParams` of the description's thrusters (nominal, no dispersion)."""
+    t = desc.thrusters
+    if t is None:
+        raise ParameterError("thrusters", None, "section is missing from the spacecraft model",
+                             show_value=False)
+    return ThrusterParams(positions=t.positions, directions=t.directions,
+                          nominal_force=t.nominal_force, force_dispersion=0.0)
+
+
+def thruster_linearisation(desc: SpacecraftDescription) -> Array:
+    """Mean thrust [N] per commanded axis torque [N m], shape (6, 3) (module docstring).
+
+    Uses the description's ``axis_of`` table (``"+roll"``, ``"-roll"``, ...) and the PWM's
+    ``torque_at_max_counts``.
+    """
+    t = desc.thrusters
+    if t is None:
+        raise ParameterError("thrusters", None, "section is missing from the spacecraft model",
+                             show_value=False)
+    lin = np.zeros((t.count, 3))
+    tmax = np.asarray(t.pwm.torque_at_max_counts, dtype=float)
+    for k, name in enumerate(t.axis_of):
+        a = AXES.index(name[1:])
+        sign = 1.0 if name[0] == "+" else -1.0
+        lin[k, a] = sign * t.nominal_force / (2.0 * tmax[a])
+    for a in range(3):
+        if not np.any(lin[:, a] > 0) or not np.any(lin[:, a] < 0):
+            raise ParameterError("thrusters.axis_of", list(t.axis_of),
+                                 f"needs a + and a - unit for {AXES[a]}")
+    return lin
+
+
+def pitch_filter_matrices(k1: float, k2: float, dt: float) -> tuple[Array, Array, Array, Array]:
+    """Pitch filter (108)-(111) as ``s+ = F s + G u``, ``[thetahat; ratehat] = H s + J u``.
+
+    State ``s = [thetahat, ratehat, x, xdot]`` (previous cycle's values), input
+    ``u = [theta_N, thetadot_N]``; the outputs are this cycle's estimates.
+    """
+    c = dt / 2.0
+    # e = theta - thetahat_prev; xdot = K2 e; x = x_prev + c (xdot + xdot_prev)
+    # ratehat = thetadot + K1 e + x; thetahat = thetahat_prev + c (ratehat + ratehat_prev)
+    # rows: linear maps of [s (4); u (2)] -> [thetahat, ratehat, x, xdot]
+    e = np.array([-1.0, 0, 0, 0, 1.0, 0])
+    xdot = k2 * e
+    x = np.array([0, 0, 1.0, c, 0, 0]) + c * xdot
+    rate = np.array([0, 0, 0, 0, 0, 1.0]) + k1 * e + x
+    theta = np.array([1.0, c, 0, 0, 0, 0]) + c * rate
+    new = np.vstack([theta, rate, x, xdot])
+    return new[:, :4], new[:, 4:], new[:2, :4], new[:2, 4:]
+
+
+def wheel_loop_matrices(desc: SpacecraftDescription, dt: float, gain: float = 1.0
+                        ) -> tuple[Array, Array, Array, Array]:
+    """Linear wheel speed loop (module docstring): ``xw+ = A xw + B c``, ``w = C xw + D c``.
+
+    State ``[J w^h (4); J w (4); J w_prev (4)]`` [N m s]; input the body torque command (3)
+    [N m]; output the body torque (3) [N m] held over the cycle. ``gain`` scales the quantiser.
+    """
+    wh = desc.wheels
+    if wh is None:
+        raise ParameterError("wheels", None, "section is missing from the spacecraft model",
+                             show_value=False)
+    h = np.asarray(wh.distribution, dtype=float)
+    hp = h.T @ np.linalg.inv(h @ h.T)
+    nw = h.shape[1]
+    kq = gain * wh.quantizer_counts_per_nm * wh.torque_per_count * wh.speed_loop_gain
+    z = np.zeros((nw, nw))
+    eye = np.eye(nw)
+    # rows over [hc, hw, hprev, c]
+    hc_new = np.hstack([eye, z, z, -hp * dt])
+    meas = np.hstack([z, 0.5 * eye, 0.5 * eye, np.zeros((nw, 3))])
+    tm = kq * (hc_new - meas)
+    hw_new = np.hstack([z, eye, z, np.zeros((nw, 3))]) + dt * tm
+    hprev_new = np.hstack([z, eye, z, np.zeros((nw, 3))])
+    new = np.vstack([hc_new, hw_new, hprev_new])
+    out = -h @ tm
+    return new[:, :3 * nw], new[:, 3 * nw:], out[:, :3 * nw], out[:, 3 * nw:]
+
+
+@dataclass(frozen=True, eq=False)
+class LoopModel:
+    """The discrete loop with the controller's command as a free input.
+
+    ``X+ = A X + B c_in``, ``c_out = C X`` (no feedthrough); ``X = [x_p; x_w; s; x_c]``. The
+    closed loop is ``c_in = c_out``: :attr:`A_closed`. Loop ``i`` broken at the command of
+    axis ``i`` with the others closed: :meth:`axis_loop`.
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+    n_plant, n_actuator, n_sensor, n_controller : int
+        Sizes of the state blocks.
+    """
+
+    A: Array
+    B: Array
+    C: Array
+    n_plant: int
+    n_actuator: int
+    n_sensor: int
+    n_controller: int
+    dt: float
+
+    @property
+    def A_closed(self) -> Array:
+        """Closed-loop state matrix."""
+        return np.asarray(self.A + self.B @ self.C)
+
+    def eigenvalues(self) -> NDArray[np.complex128]:
+        """Closed-loop eigenvalues."""
+        return np.asarray(np.linalg.eigvals(self.A_closed))
+
+    def spectral_radius(self) -> float:
+        """Largest |z| of the closed loop."""
+        return float(np.max(np.abs(self.eigenvalues())))
+
+    def axis_closed(self, axis: int, k: float) -> Array:
+        """Closed-loop matrix with the command of ``axis`` scaled by ``k`` (others closed)."""
+        bk = self.B.copy()
+        bk[:, axis] *= k
+        return np.asarray(self.A + bk @ self.C)
+
+    def axis_loop(self, axis: int) -> control.StateSpace:
+        """Loop transfer ``L_i`` (negative-feedback convention, closed loop ``1/(1 + L)``)."""
+        others = [j for j in range(3) if j != axis]
+        a = self.A + self.B[:, others] @ self.C[others, :]
+        return control.ss(a, self.B[:, [axis]], -self.C[[axis], :], np.zeros((1, 1)), self.dt)
+
+
+def loop_model(
+    model: HybridModel,
+    controller: DiscreteController,
+    *,
+    perturbation: Perturbation | None = None,
+    pitch_filter: tuple[float, float] | None = None,
+) -> LoopModel:
+    """Assemble the discrete loop of the full model with ``controller`` (module docstring).
+
+    Parameters
+    ----------
+    model : HybridModel
+        The full 20-DOF model at the paddle angle.
+    controller : DiscreteController
+    perturbation : Perturbation, optional
+    pitch_filter : (K1 [1/s], K2 [1/s^2]), optional
+        Default: the description's ``[pitch_filter]``.
+    """
+    p = perturbation or Perturbation()
+    desc = model.description
+    dt = controller.dt
+    m = perturbed_model(model, p)
+    n = m.n_dof
+    thr = thruster_params(desc)
+    if controller.actuator == "thrusters":
+        wrench = np.vstack([unit_force_matrix(thr), unit_torque_matrix(thr)])  # per N thrust
+        lin = thruster_linearisation(desc) * (p.thruster_force * p.pwm_gain)
+        b_ft = m.B_ft @ wrench @ lin  # generalised force per commanded torque
+    else:
+        b_ft = m.B_ft[:, 3:]
+    aw, bw, cw, dw = actuator_matrices(desc, controller.actuator, dt)
+    bgen = np.linalg.solve(m.M, b_ft)
+    a_c = m.A
+    b_c = np.vstack([np.zeros((n, 3)), bgen])
+    # The CG translation (x, x') feeds nothing back: nothing depends on those six states, whose
+    # eigenvalues are the uncontrolled orbital drift at z = 1, not attitude modes. Drop them.
+    keep = np.r_[3:n, n + 3:2 * n]
+    drop = np.r_[0:3, n:n + 3]
+    if np.any(a_c[np.ix_(keep, drop)] != 0.0):  # pragma: no cover - structural check
+        raise ParameterError("model", "translation", "attitude dynamics depend on translation")
+    a_c = a_c[np.ix_(keep, keep)]
+    b_c = b_c[keep]
+    ad, bd = zoh(a_c, b_c, dt)
+    n -= 3
+    cp = np.zeros((6, 2 * n))
+    cp[0:3, 0:3] = np.eye(3)
+    cp[3:6, n : n + 3] = np.eye(3)
+    return assemble_loop(ad, bd, cp, (aw, bw, cw, dw), controller,
+                         _pitch_gains(desc, pitch_filter))
+
+
+def _pitch_gains(desc: SpacecraftDescription, pitch_filter: tuple[float, float] | None
+                 ) -> tuple[float, float]:
+    if pitch_filter is not None:
+        return pitch_filter
+    pf = desc.pitch_filter
+    if pf is None:
+        raise ParameterError("pitch_filter", None, "section is missing", show_value=False)
+    return pf.K1, pf.K2
+
+
+def actuator_matrices(desc: SpacecraftDescription, actuator: str, dt: float
+                      ) -> tuple[Array, Array, Array, Array]:
+    """Actuator dynamics ``(A, B, C, D)`` from command to applied torque (static for thrusters)."""
+    if actuator == "thrusters":
+        return np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3)
+    return wheel_loop_matrices(desc, dt)
+
+
+def assemble_loop(
+    ad: Array, bd: Array, cp: Array, act: tuple[Array, Array, Array, Array],
+    controller: DiscreteController, pitch_gains: tuple[float, float],
+) -> LoopModel:
+    """Loop of a discrete plant ``x+ = ad x + bd w``, true ``[theta; rate] = cp x``.
+
+    ``act = (A_w, B_w, C_w, D_w)``: actuator dynamics from the command (3) to ``w`` (3);
+    ``pitch_gains = (K1, K2)`` of the pitch filter between the true pitch and the controller.
+    """
+    dt = controller.dt
+    aw, bw, cw, dw = act
+    npl = ad.shape[0]
+    fs, gs, hs, js = pitch_filter_matrices(pitch_gains[0], pitch_gains[1], dt)
+    cp_pitch = cp[[1, 4], :]
+    na, ns, nc = aw.shape[0], 4, controller.n_states
+    ntot = npl + na + ns + nc
+    sp = slice(0, npl)
+    sa = slice(npl, npl + na)
+    s_s = slice(npl + na, npl + na + ns)
+    sc = slice(npl + na + ns, ntot)
+    # measurement rows over X: roll/yaw ideal, pitch through the filter
+    ymeas = np.zeros((6, ntot))
+    ymeas[:, sp] = cp
+    filt_out = np.zeros((2, ntot))
+    filt_out[:, s_s] = hs
+    filt_out[:, sp] = js @ cp_pitch
+    ymeas[[1, 4], :] = filt_out
+    c_out = np.zeros((3, ntot))
+    c_out[:, sc] = controller.C
+    c_out += controller.D @ ymeas
+    a = np.zeros((ntot, ntot))
+    b = np.zeros((ntot, 3))
+    w_x = np.zeros((3, ntot))  # actuator output w = C_w x_w + D_w c_in
+    w_x[:, sa] = cw
+    a[sp, :] = bd @ w_x
+    a[sp, sp] += ad
+    b[sp, :] = bd @ dw
+    a[sa, sa] = aw
+    b[sa, :] = bw
+    a[s_s, s_s] = fs
+    a[s_s, sp] += gs @ cp_pitch
+    a[sc, :] = controller.B @ ymeas
+    a[sc, sc] += controller.A
+    return LoopModel(a, b, c_out, npl, na, ns, nc, dt)
