@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from flexctl.cli import ets6_model, ets6_sim
+from flexctl.cli import ets6_control, ets6_model, ets6_sim
 
 __all__ = ["register"]
 
 _COMMAND_MODULES: list[Callable[[argparse._SubParsersAction], None]] = [
     ets6_model.register,
     ets6_sim.register,
+    ets6_control.register,
 ]
 
 

@@ -92,6 +92,9 @@ def _run(args: argparse.Namespace) -> int:
     summ.update(summary(tel, count_s=setup.pwm.count_s))
     summ.update({"mode": args.mode, "integrator": args.integrator, "seed": scenario.seed,
                  "real_time_factor": summ["sim_time_s"] / wall if wall > 0 else None})
+    from flexctl.control.evaluate import simulate_extras
+
+    summ.update(simulate_extras(args.mode, setup, tel.frame(0)))
     fmt = "csv" if args.csv else "parquet"
     tel_path = tel.write(out / f"telemetry.{fmt}", fmt=fmt)
     files = [str(tel_path)]
