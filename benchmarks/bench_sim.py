@@ -37,6 +37,7 @@ from flexctl.sim import Exact, InputProfile, RKGill, simulate
 
 
 def _best(fn, repeat: int) -> tuple[float, object]:
+    """Best wall time of ``repeat`` calls (and the last result)."""
     best, out = np.inf, None
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -45,12 +46,25 @@ def _best(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
+def _best_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Best (wall, CPU) times of ``repeat`` calls; CPU time (this process) is the steadier
+    figure on a shared machine."""
+    wall, cpu = np.inf, np.inf
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
+
+
 def closed_loop_section(duration: float, repeat: int) -> None:
     sc = Scenario(duration_s=duration)
     setup = make_setup(sc)
     pd = make_controller("pd", setup)
     print(f"\n== ETS-VI closed loop, {duration:g} s, 20-DOF, PD thrusters + sensors + filter ==")
-    print(f"{'method':42s} {'wall [s]':>10s} {'x real time':>12s}")
+    print(f"{'method':42s} {'wall [s]':>10s} {'x real time':>12s} {'CPU [s]':>9s} "
+          f"{'x real time (CPU)':>18s}")
     rows = [
         ("exact (event-driven ZOH)", lambda: run_closed_loop(setup, pd, make_integrator(
             "exact", sc))),
@@ -60,26 +74,27 @@ def closed_loop_section(duration: float, repeat: int) -> None:
     wheel = make_controller("pd-wheel", setup)
     rows.append(("wheel mode, exact", lambda: run_closed_loop(setup, wheel, Exact())))
     for name, fn in rows:
-        wall, _ = _best(fn, repeat)
-        print(f"{name:42s} {wall:10.3f} {duration / wall:12.0f}")
+        wall, cpu = _best_cpu(fn, repeat)
+        print(f"{name:42s} {wall:10.3f} {duration / wall:12.0f} {cpu:9.3f} {duration / cpu:18.0f}")
     short = min(duration, 100.0)
     sc_s = Scenario(duration_s=short)
     setup_s = make_setup(sc_s)
-    wall, _ = _best(lambda: run_closed_loop(setup_s, make_controller("pd", setup_s),
-                                            RKGill(0.002, stepwise=True)), 1)
+    wall, cpu = _best_cpu(lambda: run_closed_loop(setup_s, make_controller("pd", setup_s),
+                                                  RKGill(0.002, stepwise=True)), 1)
     print(f"{'rk-gill 2 ms stepwise (' + format(short, 'g') + ' s run)':42s} {wall:10.3f} "
-          f"{short / wall:12.0f}")
+          f"{short / wall:12.0f} {cpu:9.3f} {short / cpu:18.0f}")
 
 
 def batch_section(duration: float, n_runs: int) -> None:
     sc = Scenario(duration_s=duration)
     setup = make_setup(sc)
     pd = make_controller("pd", setup)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tel = run_closed_loop(setup, pd, Exact(), seeds=list(range(n_runs)))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call) ==")
-    print(f"wall {wall:.2f} s; {n_runs * duration / wall:,.0f} simulated s per wall s; "
+    print(f"wall {wall:.2f} s: {n_runs * duration / wall:,.0f} simulated s per wall s; "
+          f"CPU {cpu:.2f} s: {n_runs * duration / cpu:,.0f} per CPU s; "
           f"telemetry {tel.data.nbytes / 1e6:.0f} MB")
 
 
