@@ -196,3 +196,23 @@ def test_thruster_force_convention(ets6):
 def test_wheel_pseudo_inverse_is_three_quarters_transpose(ets6):
     h = ets6.wheels.distribution
     np.testing.assert_allclose(ets6.wheels.pseudo_inverse, 0.75 * h.T, atol=1e-12)
+
+
+def test_dataclasses_validate_when_built_directly(ets6):
+    from dataclasses import replace
+
+    from flexctl.spacecraft.description import CantileverModes, PitchFilter, SpacecraftDescription
+
+    with pytest.raises(ParameterError) as exc:
+        CantileverModes(("bend 1",), [1.0], [0.01], [[1.0, 2.0], [0, 0], [0, 0]],
+                        [[0.0], [0.0], [0.0]])
+    assert str(exc.value) == "modes.translational_coupling: expected 3 x 1, got 3 x 2"
+    with pytest.raises(ParameterError, match=r"^pitch_filter.K2: must be > 0"):
+        PitchFilter(0.06, -1.0, 0.25)
+    bad_acc = replace(ets6.accelerometers[0], mount="east")
+    with pytest.raises(ParameterError, match=r"^accelerometers\[0\].mount: must name a mount"):
+        replace(ets6, accelerometers=(bad_acc,))
+    heavy = replace(ets6.appendages[0].modes, rotational_coupling=np.full((3, 7), 300.0))
+    app = replace(ets6.appendages[0], modes=heavy)
+    with pytest.raises(ParameterError, match="must be symmetric positive definite"):
+        SpacecraftDescription("x", ets6.body, (app,), nominal_angle_rad=math.pi)

@@ -16,7 +16,7 @@ import functools
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -149,8 +149,17 @@ def _bool(fld: str, value: Any) -> bool:
     return value
 
 
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+def _path_field(default: str) -> Any:
+    """A dataclass field holding the TOML key path used in error messages (not compared)."""
+    return field(default=default, repr=False, compare=False)
+
+
 # --------------------------------------------------------------------------------------------
-# Dataclasses
+# Dataclasses (each validates itself in __post_init__; ``path`` is the key prefix of messages)
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Body:
@@ -166,10 +175,11 @@ class Body:
 
     mass: float
     inertia: Array
+    path: str = _path_field("body")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mass", v.positive("body.mass", self.mass))
-        object.__setattr__(self, "inertia", _frozen(_inertia("body.inertia", self.inertia)))
+        _set(self, "mass", v.positive(f"{self.path}.mass", self.mass))
+        _set(self, "inertia", _frozen(_inertia(f"{self.path}.inertia", self.inertia)))
 
 
 @dataclass(frozen=True)
@@ -196,22 +206,30 @@ class RotationLaw:
     offset_rad: float = 0.0
     post: Array = field(default_factory=lambda: np.eye(3))
     pre: Array = field(default_factory=lambda: np.eye(3))
-    field_path: str = "rotation"
+    path: str = _path_field("rotation")
 
     def __post_init__(self) -> None:
-        p = self.field_path
-        if self.axis not in (1, 2, 3) or isinstance(self.axis, bool):
+        p = self.path
+        if isinstance(self.axis, bool) or self.axis not in (1, 2, 3):
             raise ParameterError(f"{p}.axis", self.axis, "must be 1, 2 or 3")
-        if self.sign not in (1, -1) or isinstance(self.sign, bool):
+        if isinstance(self.sign, bool) or self.sign not in (1, -1):
             raise ParameterError(f"{p}.sign", self.sign, "must be +1 or -1")
-        object.__setattr__(self, "offset_rad", v.finite(f"{p}.offset_deg", self.offset_rad))
-        object.__setattr__(self, "post", _frozen(_rotation_matrix(f"{p}.post", self.post)))
-        object.__setattr__(self, "pre", _frozen(_rotation_matrix(f"{p}.pre", self.pre)))
+        _set(self, "offset_rad", v.finite(f"{p}.offset_deg", self.offset_rad))
+        _set(self, "post", _frozen(_rotation_matrix(f"{p}.post", self.post)))
+        _set(self, "pre", _frozen(_rotation_matrix(f"{p}.pre", self.pre)))
 
     def dcm(self, gamma_rad: float) -> Array:
         """Direction-cosine matrix C(gamma), ``{a} = C {b}`` (gamma in rad)."""
         r = elementary_rotation(self.axis, self.sign * gamma_rad + self.offset_rad)
         return np.asarray(self.post @ r @ self.pre)
+
+
+def _three_rows(fld: str, value: Any) -> Array:
+    arr = v.finite_array(fld, value)
+    if arr.ndim != 2 or arr.shape[0] != 3:
+        got = " x ".join(str(n) for n in arr.shape) if arr.ndim else "a scalar"
+        raise ParameterError(fld, arr.shape, f"expected 3 x n, got {got}", show_value=False)
+    return arr
 
 
 @dataclass(frozen=True)
@@ -230,6 +248,13 @@ class SensorPoint:
     name: str
     position: Array
     mode_shape: Array
+    path: str = _path_field("sensor_point")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        _set(self, "name", _str(f"{p}.name", self.name))
+        _set(self, "position", _frozen(_vector(f"{p}.position", self.position)))
+        _set(self, "mode_shape", _frozen(_three_rows(f"{p}.mode_shape", self.mode_shape)))
 
 
 @dataclass(frozen=True)
@@ -239,7 +264,7 @@ class CantileverModes:
     Parameters
     ----------
     names : tuple of str
-        Mode names, e.g. ``"out-of-plane 1"`` (family + index).
+        Mode names, e.g. ``"out-of-plane 1"`` (family + index); distinct.
     frequency_hz : ndarray, shape (n,)
         Cantilever frequencies [Hz], > 0.
     damping : ndarray, shape (n,)
@@ -249,7 +274,7 @@ class CantileverModes:
     rotational_coupling : ndarray, shape (3, n)
         delta1 = int rho~ phi dm about the interface point, appendage frame [kg^0.5 m].
     sensor_points : tuple of SensorPoint
-        Optional mode shapes at named points.
+        Optional mode shapes at named points (each 3 x n).
     """
 
     names: tuple[str, ...]
@@ -258,6 +283,40 @@ class CantileverModes:
     translational_coupling: Array
     rotational_coupling: Array
     sensor_points: tuple[SensorPoint, ...] = ()
+    path: str = _path_field("modes")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        raw = self.names
+        if isinstance(raw, str) or not isinstance(raw, list | tuple) or not raw:
+            raise ParameterError(f"{p}.names", raw, "must be a non-empty list of strings")
+        names = tuple(_str(f"{p}.names[{i}]", s) for i, s in enumerate(raw))
+        if len(set(names)) != len(names):
+            raise ParameterError(f"{p}.names", list(names), "must be distinct")
+        _set(self, "names", names)
+        n = len(names)
+        f = v.matrix_shape(f"{p}.frequency_hz", self.frequency_hz, (n,))
+        if np.any(f <= 0):
+            raise ParameterError(f"{p}.frequency_hz", f.tolist(), "must be > 0")
+        z = v.matrix_shape(f"{p}.damping", self.damping, (n,))
+        if np.any(z < 0) or np.any(z >= 1):
+            raise ParameterError(f"{p}.damping", z.tolist(), "must be in [0, 1)")
+        _set(self, "frequency_hz", _frozen(f))
+        _set(self, "damping", _frozen(z))
+        for name in ("translational_coupling", "rotational_coupling"):
+            arr = v.matrix_shape(f"{p}.{name}", getattr(self, name), (3, n))
+            _set(self, name, _frozen(arr))
+        pts = tuple(self.sensor_points)
+        seen: set[str] = set()
+        for i, sp in enumerate(pts):
+            if not isinstance(sp, SensorPoint):
+                raise ParameterError(f"{p}.sensor_points[{i}]", sp, "must be a SensorPoint")
+            if sp.name in seen:
+                raise ParameterError(f"{sp.path}.name", sp.name,
+                                     "must be distinct among sensor points")
+            seen.add(sp.name)
+            v.matrix_shape(f"{sp.path}.mode_shape", sp.mode_shape, (3, n))
+        _set(self, "sensor_points", pts)
 
     @property
     def count(self) -> int:
@@ -271,9 +330,9 @@ class CantileverModes:
 
     def point(self, name: str) -> SensorPoint:
         """The sensor point called ``name``."""
-        for p in self.sensor_points:
-            if p.name == name:
-                return p
+        for pt in self.sensor_points:
+            if pt.name == name:
+                return pt
         raise ParameterError("point", name, "must name a sensor point of the appendage type")
 
 
@@ -308,6 +367,21 @@ class Appendage:
     interface_point: Array
     rotation: RotationLaw
     modes: CantileverModes
+    path: str = _path_field("mount")
+
+    def __post_init__(self) -> None:
+        p, tp = self.path, self.type_name
+        _set(self, "name", _str(f"{p}.name", self.name))
+        _str(f"{p}.type", tp)
+        _set(self, "mass", v.positive(f"{tp}.mass", self.mass))
+        _set(self, "inertia", _frozen(_inertia(f"{tp}.inertia", self.inertia)))
+        _set(self, "cg_offset", _frozen(_vector(f"{tp}.cg_offset", self.cg_offset)))
+        _set(self, "interface_point",
+             _frozen(_vector(f"{p}.interface_point", self.interface_point)))
+        if not isinstance(self.rotation, RotationLaw):
+            raise ParameterError(f"{p}.rotation", self.rotation, "must be a RotationLaw")
+        if not isinstance(self.modes, CantileverModes):
+            raise ParameterError(f"{tp}.modes", self.modes, "must be CantileverModes")
 
     def dcm(self, gamma_rad: float) -> Array:
         """C(gamma), ``{a} = C {b}``."""
@@ -321,13 +395,31 @@ class InertiaTable:
     Parameters
     ----------
     angles_rad : ndarray, shape (k,)
-        Distinct angles in [0, 2 pi) [rad].
+        Distinct angles (mod 2 pi) [rad]; stored reduced to [0, 2 pi) and sorted.
     inertia : ndarray, shape (k, 3, 3)
-        Total inertia of the undeformed system at those angles [kg m^2].
+        Total inertia of the undeformed system at those angles [kg m^2], each SPD.
     """
 
     angles_rad: Array
     inertia: Array
+    path: str = _path_field("system.inertia_table")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        ang = v.finite_array(f"{p}.angles_deg", self.angles_rad, ndim=1)
+        k = ang.size
+        if k == 0:
+            raise ParameterError(f"{p}.angles_deg", [], "must not be empty")
+        mats = v.matrix_shape(f"{p}.inertia", self.inertia, (k, 3, 3))
+        for j in range(k):
+            _inertia(f"{p}.inertia[{j}]", mats[j])
+        rad = np.mod(ang, 2 * math.pi)
+        if np.unique(np.round(rad, 12)).size != k:
+            raise ParameterError(f"{p}.angles_deg", np.degrees(ang).tolist(),
+                                 "must be distinct mod 360")
+        order = np.argsort(rad)
+        _set(self, "angles_rad", _frozen(rad[order]))
+        _set(self, "inertia", _frozen(mats[order]))
 
 
 @dataclass(frozen=True)
@@ -339,7 +431,7 @@ class PaddleFrameParams:
     appendage_type : str
         Appendage type whose mass and modes the model uses.
     body_inertia, paddle_inertia : ndarray, shape (3,)
-        Diagonals of I^b and I^p [kg m^2].
+        Diagonals of I^b and I^p [kg m^2], > 0.
     interface_distance : float
         R [m], body origin -> interface point, along axis 2.
     cg_distance : float
@@ -357,17 +449,65 @@ class PaddleFrameParams:
     cg_distance: float
     printed_inertia: Array | None = None
     printed_coupling_south: Array | None = None
+    path: str = _path_field("paddle_frame_model")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        _str(f"{p}.appendage_type", self.appendage_type)
+        for key in ("body_inertia", "paddle_inertia"):
+            arr = _vector(f"{p}.{key}", getattr(self, key))
+            if np.any(arr <= 0):
+                raise ParameterError(f"{p}.{key}", arr.tolist(), "must be > 0")
+            _set(self, key, _frozen(arr))
+        _set(self, "interface_distance",
+             v.positive(f"{p}.interface_distance", self.interface_distance))
+        _set(self, "cg_distance", v.positive(f"{p}.cg_distance", self.cg_distance))
+        if self.printed_inertia is not None:
+            _set(self, "printed_inertia",
+                 _frozen(_vector(f"{p}.printed_inertia", self.printed_inertia)))
+        if self.printed_coupling_south is not None:
+            _set(self, "printed_coupling_south", _frozen(
+                _three_rows(f"{p}.printed_coupling_south", self.printed_coupling_south)))
 
 
 @dataclass(frozen=True)
 class ThrusterPWM:
-    """Pulse-width-modulation rules of the thrusters (see ets6.md section 4.1)."""
+    """Pulse-width-modulation rules of the thrusters (see ets6.md section 4.1).
+
+    Parameters
+    ----------
+    count_ms : int
+        Length of one count [ms].
+    even_counts_only : bool
+        Odd counts are replaced by the even count below them.
+    min_counts, max_counts : int
+        Smallest fired width (below it the command accumulates) and largest (excess is cut).
+    torque_at_max_counts : ndarray, shape (3,)
+        Roll, pitch, yaw torque corresponding to ``max_counts`` [N m].
+    """
 
     count_ms: int
     even_counts_only: bool
     min_counts: int
     max_counts: int
-    torque_at_max_counts: Array  # roll, pitch, yaw [N m]
+    torque_at_max_counts: Array
+    path: str = _path_field("thrusters.pwm")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        _set(self, "count_ms", _int(f"{p}.count_ms", self.count_ms, 1))
+        _set(self, "even_counts_only", _bool(f"{p}.even_counts_only", self.even_counts_only))
+        _set(self, "min_counts", _int(f"{p}.min_counts", self.min_counts, 0))
+        _set(self, "max_counts", _int(f"{p}.max_counts", self.max_counts, 1))
+        tq = _vector(f"{p}.torque_at_max_counts", self.torque_at_max_counts)
+        if np.any(tq <= 0):
+            raise ParameterError(f"{p}.torque_at_max_counts", tq.tolist(), "must be > 0")
+        _set(self, "torque_at_max_counts", _frozen(tq))
+        if self.min_counts > self.max_counts:
+            raise ParameterError(f"{p}.min_counts", self.min_counts, "must be <= max_counts")
+
+
+_AXES = ["+roll", "-roll", "+pitch", "-pitch", "+yaw", "-yaw"]
 
 
 @dataclass(frozen=True)
@@ -385,7 +525,7 @@ class Thrusters:
     directions : ndarray, shape (n, 3)
         Printed unit vectors, pointing along the EXHAUST. Force on the body: ``-f * direction``.
     alpha_deg, beta_deg : ndarray, shape (n,)
-        Tilt from +b3 and azimuth from +b1 of ``directions`` [deg].
+        Tilt from +b3 and azimuth from +b1 of ``directions`` [deg] (checked to 2e-3).
     axis_of : tuple of str
         Control axis of each thruster, e.g. ``"+roll"``.
     rise_delay_s, fall_delay_s : float
@@ -403,6 +543,41 @@ class Thrusters:
     rise_delay_s: float
     fall_delay_s: float
     pwm: ThrusterPWM
+    path: str = _path_field("thrusters")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        _set(self, "nominal_force", v.positive(f"{p}.nominal_force", self.nominal_force))
+        _set(self, "force_dispersion",
+             v.nonnegative(f"{p}.force_dispersion", self.force_dispersion))
+        pos = v.finite_array(f"{p}.positions", self.positions, ndim=2)
+        n = pos.shape[0]
+        pos = v.matrix_shape(f"{p}.positions", pos, (n, 3))
+        dirs = v.matrix_shape(f"{p}.directions", self.directions, (n, 3))
+        norms = np.linalg.norm(dirs, axis=1)
+        if np.any(np.abs(norms - 1.0) > 1e-3):
+            raise ParameterError(f"{p}.directions", norms.tolist(), "rows must be unit vectors")
+        alpha = v.matrix_shape(f"{p}.alpha_deg", self.alpha_deg, (n,))
+        beta = v.matrix_shape(f"{p}.beta_deg", self.beta_deg, (n,))
+        a, b = np.radians(alpha), np.radians(beta)
+        from_angles = np.column_stack([np.sin(a) * np.cos(b), np.sin(a) * np.sin(b), np.cos(a)])
+        if np.max(np.abs(from_angles - dirs)) > 2e-3:
+            raise ParameterError(
+                f"{p}.directions", dirs.tolist(),
+                "must equal [sin a cos b, sin a sin b, cos a] of alpha_deg/beta_deg to 2e-3",
+            )
+        raw = self.axis_of
+        if isinstance(raw, str) or not isinstance(raw, list | tuple) or len(raw) != n:
+            raise ParameterError(f"{p}.axis_of", raw, f"must be a list of {n} strings")
+        axis_of = tuple(v.one_of(f"{p}.axis_of[{i}]", s, _AXES) for i, s in enumerate(raw))
+        for key, arr in (("positions", pos), ("directions", dirs), ("alpha_deg", alpha),
+                         ("beta_deg", beta)):
+            _set(self, key, _frozen(arr))
+        _set(self, "axis_of", axis_of)
+        _set(self, "rise_delay_s", v.nonnegative(f"{p}.rise_delay_s", self.rise_delay_s))
+        _set(self, "fall_delay_s", v.nonnegative(f"{p}.fall_delay_s", self.fall_delay_s))
+        if not isinstance(self.pwm, ThrusterPWM):
+            raise ParameterError(f"{p}.pwm", self.pwm, "must be a ThrusterPWM")
 
     @property
     def count(self) -> int:
@@ -425,21 +600,66 @@ class Thrusters:
 
 @dataclass(frozen=True)
 class Wheels:
-    """Reaction wheels (see ets6.md section 4.2); ``distribution`` columns are spin axes."""
+    """Reaction wheels (see ets6.md section 4.2).
+
+    Parameters
+    ----------
+    count : int
+    elevation_deg, azimuth_deg : float
+        Pyramid angles [deg] (informative; ``distribution`` is authoritative).
+    distribution : ndarray, shape (3, count)
+        Spin axes (unit columns, rank 3), body frame.
+    inertia : float
+        Wheel inertia J [kg m^2].
+    speed_loop_gain : float
+        K^w [1/s].
+    quantizer_counts_per_nm : float
+        K^c [counts / (N m)].
+    counts_limit : int
+        Quantiser saturation [counts].
+    torque_per_count : float
+        K^t [N m / count].
+    static_friction, sliding_friction : float
+        [N m].
+    tacho_pulses_per_rev : int
+    max_speed_rpm : float
+    """
 
     count: int
     elevation_deg: float
     azimuth_deg: float
-    distribution: Array  # (3, count)
-    inertia: float  # J [kg m^2]
-    speed_loop_gain: float  # K^w [1/s]
-    quantizer_counts_per_nm: float  # K^c [counts / N m]
+    distribution: Array
+    inertia: float
+    speed_loop_gain: float
+    quantizer_counts_per_nm: float
     counts_limit: int
-    torque_per_count: float  # K^t [N m / count]
-    static_friction: float  # [N m]
-    sliding_friction: float  # [N m]
+    torque_per_count: float
+    static_friction: float
+    sliding_friction: float
     tacho_pulses_per_rev: int
     max_speed_rpm: float
+    path: str = _path_field("wheels")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        count = _int(f"{p}.count", self.count, 1)
+        _set(self, "count", count)
+        h = v.matrix_shape(f"{p}.distribution", self.distribution, (3, count))
+        if np.any(np.abs(np.linalg.norm(h, axis=0) - 1.0) > 1e-6):
+            raise ParameterError(f"{p}.distribution", h.tolist(), "columns must be unit vectors")
+        if np.linalg.matrix_rank(h) < 3:
+            raise ParameterError(f"{p}.distribution", h.tolist(), "must have rank 3")
+        _set(self, "distribution", _frozen(h))
+        for key in ("elevation_deg", "azimuth_deg"):
+            _set(self, key, v.finite(f"{p}.{key}", getattr(self, key)))
+        for key in ("inertia", "speed_loop_gain", "quantizer_counts_per_nm", "torque_per_count",
+                    "max_speed_rpm"):
+            _set(self, key, v.positive(f"{p}.{key}", getattr(self, key)))
+        for key in ("static_friction", "sliding_friction"):
+            _set(self, key, v.nonnegative(f"{p}.{key}", getattr(self, key)))
+        _set(self, "counts_limit", _int(f"{p}.counts_limit", self.counts_limit, 1))
+        _set(self, "tacho_pulses_per_rev",
+             _int(f"{p}.tacho_pulses_per_rev", self.tacho_pulses_per_rev, 1))
 
     @property
     def pseudo_inverse(self) -> Array:
@@ -473,17 +693,50 @@ class Accelerometer:
     position: Array
     sensitive_axis: Array
     mode_shape: Array
+    path: str = _path_field("accelerometer")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        for key in ("name", "mount", "point"):
+            _set(self, key, _str(f"{p}.{key}", getattr(self, key)))
+        _set(self, "position", _frozen(_vector(f"{p}.position", self.position)))
+        s = _vector(f"{p}.sensitive_axis", self.sensitive_axis)
+        if abs(float(np.linalg.norm(s)) - 1.0) > 1e-9:
+            raise ParameterError(f"{p}.sensitive_axis", s.tolist(), "must be a unit vector")
+        _set(self, "sensitive_axis", _frozen(s))
+        _set(self, "mode_shape", _frozen(_three_rows(f"{p}.mode_shape", self.mode_shape)))
 
 
 @dataclass(frozen=True)
 class Sensors:
-    """Attitude sensors (ets6.md section 5)."""
+    """Attitude sensors (ets6.md section 5).
+
+    Parameters
+    ----------
+    earth_sensor_lsb_deg : float
+        Earth-sensor A/D resolution [deg].
+    riga_lsb_deg_s : float
+        RIGA resolution [deg/s].
+    earth_sensor_noise_3sigma_deg, riga_noise_3sigma_deg_s : float
+        3-sigma noise [deg], [deg/s].
+    orbit_rate_rad_s : float
+        Orbit rate added to the RIGA output as a bias [rad/s].
+    """
 
     earth_sensor_lsb_deg: float
     riga_lsb_deg_s: float
     earth_sensor_noise_3sigma_deg: float
     riga_noise_3sigma_deg_s: float
     orbit_rate_rad_s: float
+    path: str = _path_field("sensors")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        for key in ("earth_sensor_lsb_deg", "riga_lsb_deg_s"):
+            _set(self, key, v.positive(f"{p}.{key}", getattr(self, key)))
+        for key in ("earth_sensor_noise_3sigma_deg", "riga_noise_3sigma_deg_s"):
+            _set(self, key, v.nonnegative(f"{p}.{key}", getattr(self, key)))
+        _set(self, "orbit_rate_rad_s", v.finite(f"{p}.orbit_rate_rad_s", self.orbit_rate_rad_s))
 
 
 @dataclass(frozen=True)
@@ -493,11 +746,16 @@ class PitchFilter:
     K1: float
     K2: float
     dt: float
+    path: str = _path_field("pitch_filter")
+
+    def __post_init__(self) -> None:
+        for key in ("K1", "K2", "dt"):
+            _set(self, key, v.positive(f"{self.path}.{key}", getattr(self, key)))
 
 
 @dataclass(frozen=True)
 class Simulation:
-    """Simulation settings (ets6.md section 7)."""
+    """Simulation settings (ets6.md section 7); times in [s], steps in [deg]."""
 
     integrator: str
     dynamics_step_s: float
@@ -505,6 +763,15 @@ class Simulation:
     duration_s: float
     step_interval_s: float
     step_sequence_deg: Array
+    path: str = _path_field("simulation")
+
+    def __post_init__(self) -> None:
+        p = self.path
+        _set(self, "integrator", _str(f"{p}.integrator", self.integrator))
+        for key in ("dynamics_step_s", "control_period_s", "duration_s", "step_interval_s"):
+            _set(self, key, v.positive(f"{p}.{key}", getattr(self, key)))
+        _set(self, "step_sequence_deg", _frozen(
+            v.finite_array(f"{p}.step_sequence_deg", self.step_sequence_deg, ndim=1)))
 
 
 @dataclass(frozen=True)
@@ -516,14 +783,22 @@ class SpacecraftDescription:
     name : str
     body : Body
     appendages : tuple of Appendage
+        Distinct names; all turn with the one appendage angle gamma.
     nominal_angle_rad : float
         Nominal appendage angle gamma [rad] (ETS-VI: 180 deg).
     inertia_table : InertiaTable or None
     paddle_frame : PaddleFrameParams or None
+        Its ``appendage_type`` must be the type of a mounted appendage.
     thrusters, wheels, sensors, pitch_filter, simulation : optional sections
     accelerometers : tuple of Accelerometer
+        Each on a mounted appendage, mode shape 3 x (that appendage's modes).
     provenance : tuple of str
     source : str
+
+    Raises
+    ------
+    ParameterError
+        Also if the mass matrix M(nominal gamma) is not symmetric positive definite.
     """
 
     name: str
@@ -540,6 +815,50 @@ class SpacecraftDescription:
     simulation: Simulation | None = None
     provenance: tuple[str, ...] = ()
     source: str = ""
+
+    def __post_init__(self) -> None:
+        _set(self, "name", _str("meta.name", self.name))
+        if not isinstance(self.body, Body):
+            raise ParameterError("body", self.body, "must be a Body")
+        apps = tuple(self.appendages)
+        names = [a.name for a in apps]
+        for i, a in enumerate(apps):
+            if not isinstance(a, Appendage):
+                raise ParameterError(f"mounts[{i}]", a, "must be an Appendage")
+            if names.index(a.name) != i:
+                raise ParameterError(f"{a.path}.name", a.name, "must be distinct among mounts")
+        _set(self, "appendages", apps)
+        _set(self, "nominal_angle_rad",
+             v.finite("system.paddle_angle_deg", self.nominal_angle_rad))
+        pf = self.paddle_frame
+        if pf is not None:
+            app = next((a for a in apps if a.type_name == pf.appendage_type), None)
+            if app is None:
+                raise ParameterError(f"{pf.path}.appendage_type", pf.appendage_type,
+                                     "must be the type of a mounted appendage")
+            if pf.printed_coupling_south is not None:
+                v.matrix_shape(f"{pf.path}.printed_coupling_south", pf.printed_coupling_south,
+                               (3, app.modes.count))
+        accs = tuple(self.accelerometers)
+        for acc in accs:
+            if acc.mount not in names:
+                raise ParameterError(f"{acc.path}.mount", acc.mount,
+                                     "must name a mount ([[mounts]] name)")
+            n = apps[names.index(acc.mount)].modes.count
+            v.matrix_shape(f"{acc.path}.mode_shape", acc.mode_shape, (3, n))
+        _set(self, "accelerometers", accs)
+        _set(self, "provenance", tuple(str(s) for s in self.provenance))
+        # The assembled mass matrix must be SPD at the nominal angle (couplings vs masses)
+        from flexctl.spacecraft.assembly import mass_matrix
+
+        lam = float(np.linalg.eigvalsh(mass_matrix(self, self.nominal_angle_rad)).min())
+        if not lam > 0.0:
+            raise ParameterError(
+                f"mass matrix M(gamma = {math.degrees(self.nominal_angle_rad):g} deg)",
+                lam,
+                "must be symmetric positive definite (couplings too large for the masses and "
+                "inertias); smallest eigenvalue",
+            )
 
     @property
     def total_mass(self) -> float:
@@ -560,7 +879,7 @@ class SpacecraftDescription:
 
 
 # --------------------------------------------------------------------------------------------
-# Parsing
+# Parsing: read the TOML tables (required/unknown keys), the dataclasses validate the values
 # --------------------------------------------------------------------------------------------
 _RESERVED = {
     "meta", "body", "system", "mounts", "paddle_frame_model", "thrusters", "wheels",
@@ -568,48 +887,31 @@ _RESERVED = {
 }  # fmt: skip
 
 
+def _array_of_tables(path: str, raw: Any) -> list[Any]:
+    if not isinstance(raw, list):
+        raise ParameterError(path, raw, "must be an array of tables")
+    return raw
+
+
 def _parse_modes(t: _Table) -> CantileverModes:
-    names_raw = t.get("names")
-    if not isinstance(names_raw, list) or not names_raw:
-        raise ParameterError(t.key("names"), names_raw, "must be a non-empty list of strings")
-    names = tuple(_str(f"{t.key('names')}[{i}]", s) for i, s in enumerate(names_raw))
-    if len(set(names)) != len(names):
-        raise ParameterError(t.key("names"), names_raw, "must be distinct")
-    n = len(names)
-    f = v.matrix_shape(t.key("frequency_hz"), t.get("frequency_hz"), (n,))
-    if np.any(f <= 0):
-        raise ParameterError(t.key("frequency_hz"), f.tolist(), "must be > 0")
-    z = v.matrix_shape(t.key("damping"), t.get("damping"), (n,))
-    if np.any(z < 0) or np.any(z >= 1):
-        raise ParameterError(t.key("damping"), z.tolist(), "must be in [0, 1)")
-    d0 = v.matrix_shape(t.key("translational_coupling"), t.get("translational_coupling"), (3, n))
-    d1 = v.matrix_shape(t.key("rotational_coupling"), t.get("rotational_coupling"), (3, n))
-    points: list[SensorPoint] = []
-    raw_points = t.get("sensor_points", [])
-    if not isinstance(raw_points, list):
-        raise ParameterError(t.key("sensor_points"), raw_points, "must be an array of tables")
-    for i, rp in enumerate(raw_points):
-        pt = _Table(f"{t.key('sensor_points')}[{i}]", rp)
-        pname = _str(pt.key("name"), pt.get("name"))
-        if any(p.name == pname for p in points):
-            raise ParameterError(pt.key("name"), pname, "must be distinct among sensor points")
-        pos = _vector(pt.key("position"), pt.get("position"))
-        shape = v.matrix_shape(pt.key("mode_shape"), pt.get("mode_shape"), (3, n))
+    sp_path = t.key("sensor_points")
+    points = []
+    for i, rp in enumerate(_array_of_tables(sp_path, t.get("sensor_points", []))):
+        pt = _Table(f"{sp_path}[{i}]", rp)
+        points.append(SensorPoint(pt.get("name"), pt.get("position"), pt.get("mode_shape"),
+                                  path=pt.path))
         pt.finish()
-        points.append(SensorPoint(pname, _frozen(pos), _frozen(shape)))
-    t.finish()
-    return CantileverModes(
-        names, _frozen(f), _frozen(z), _frozen(d0), _frozen(d1), tuple(points)
+    modes = CantileverModes(
+        names=t.get("names"),
+        frequency_hz=t.get("frequency_hz"),
+        damping=t.get("damping"),
+        translational_coupling=t.get("translational_coupling"),
+        rotational_coupling=t.get("rotational_coupling"),
+        sensor_points=tuple(points),
+        path=t.path,
     )
-
-
-def _parse_type(t: _Table) -> tuple[float, Array, Array, CantileverModes]:
-    mass = v.positive(t.key("mass"), t.get("mass"))
-    inertia = _inertia(t.key("inertia"), t.get("inertia"))
-    cg = _vector(t.key("cg_offset"), t.get("cg_offset"))
-    modes = _parse_modes(t.table("modes"))
     t.finish()
-    return mass, _frozen(inertia), _frozen(cg), modes
+    return modes
 
 
 def _parse_rotation(t: _Table) -> RotationLaw:
@@ -619,180 +921,63 @@ def _parse_rotation(t: _Table) -> RotationLaw:
         offset_rad=math.radians(v.finite(t.key("offset_deg"), t.get("offset_deg", 0.0))),
         post=t.get("post", np.eye(3)),
         pre=t.get("pre", np.eye(3)),
-        field_path=t.path,
+        path=t.path,
     )
     t.finish()
     return law
 
 
 def _parse_thrusters(t: _Table) -> Thrusters:
-    pos = v.finite_array(t.key("positions"), t.get("positions"), ndim=2)
-    n = pos.shape[0]
-    pos = v.matrix_shape(t.key("positions"), pos, (n, 3))
-    dirs = v.matrix_shape(t.key("directions"), t.get("directions"), (n, 3))
-    norms = np.linalg.norm(dirs, axis=1)
-    if np.any(np.abs(norms - 1.0) > 1e-3):
-        raise ParameterError(t.key("directions"), norms.tolist(), "rows must be unit vectors")
-    alpha = v.matrix_shape(t.key("alpha_deg"), t.get("alpha_deg"), (n,))
-    beta = v.matrix_shape(t.key("beta_deg"), t.get("beta_deg"), (n,))
-    a, b = np.radians(alpha), np.radians(beta)
-    from_angles = np.column_stack([np.sin(a) * np.cos(b), np.sin(a) * np.sin(b), np.cos(a)])
-    if np.max(np.abs(from_angles - dirs)) > 2e-3:
-        raise ParameterError(
-            t.key("directions"),
-            dirs.tolist(),
-            "must equal [sin a cos b, sin a sin b, cos a] of alpha_deg/beta_deg to 2e-3",
-        )
-    axis_raw = t.get("axis_of")
-    if not isinstance(axis_raw, list) or len(axis_raw) != n:
-        raise ParameterError(t.key("axis_of"), axis_raw, f"must be a list of {n} strings")
-    axis_of = tuple(
-        v.one_of(f"{t.key('axis_of')}[{i}]", s, ["+roll", "-roll", "+pitch", "-pitch", "+yaw",
-                                                 "-yaw"])
-        for i, s in enumerate(axis_raw)
-    )
     pt = t.table("pwm")
-    pwm = ThrusterPWM(
-        count_ms=_int(pt.key("count_ms"), pt.get("count_ms"), 1),
-        even_counts_only=_bool(pt.key("even_counts_only"), pt.get("even_counts_only")),
-        min_counts=_int(pt.key("min_counts"), pt.get("min_counts"), 0),
-        max_counts=_int(pt.key("max_counts"), pt.get("max_counts"), 1),
-        torque_at_max_counts=_frozen(
-            _vector(pt.key("torque_at_max_counts"), pt.get("torque_at_max_counts"))
-        ),
-    )
-    if np.any(pwm.torque_at_max_counts <= 0):
-        raise ParameterError(pt.key("torque_at_max_counts"), pwm.torque_at_max_counts.tolist(),
-                             "must be > 0")
-    if pwm.min_counts > pwm.max_counts:
-        raise ParameterError(pt.key("min_counts"), pwm.min_counts, "must be <= max_counts")
+    pwm = ThrusterPWM(pt.get("count_ms"), pt.get("even_counts_only"), pt.get("min_counts"),
+                      pt.get("max_counts"), pt.get("torque_at_max_counts"), path=pt.path)
     pt.finish()
     out = Thrusters(
-        nominal_force=v.positive(t.key("nominal_force"), t.get("nominal_force")),
-        force_dispersion=v.nonnegative(t.key("force_dispersion"), t.get("force_dispersion")),
-        positions=_frozen(pos),
-        directions=_frozen(dirs),
-        alpha_deg=_frozen(alpha),
-        beta_deg=_frozen(beta),
-        axis_of=axis_of,
-        rise_delay_s=v.nonnegative(t.key("rise_delay_s"), t.get("rise_delay_s", 0.0)),
-        fall_delay_s=v.nonnegative(t.key("fall_delay_s"), t.get("fall_delay_s", 0.0)),
+        nominal_force=t.get("nominal_force"),
+        force_dispersion=t.get("force_dispersion"),
+        positions=t.get("positions"),
+        directions=t.get("directions"),
+        alpha_deg=t.get("alpha_deg"),
+        beta_deg=t.get("beta_deg"),
+        axis_of=t.get("axis_of"),
+        rise_delay_s=t.get("rise_delay_s", 0.0),
+        fall_delay_s=t.get("fall_delay_s", 0.0),
         pwm=pwm,
+        path=t.path,
     )
     t.finish()
     return out
 
 
-def _parse_wheels(t: _Table) -> Wheels:
-    count = _int(t.key("count"), t.get("count"), 1)
-    h = v.matrix_shape(t.key("distribution"), t.get("distribution"), (3, count))
-    if np.any(np.abs(np.linalg.norm(h, axis=0) - 1.0) > 1e-6):
-        raise ParameterError(t.key("distribution"), h.tolist(), "columns must be unit vectors")
-    if np.linalg.matrix_rank(h) < 3:
-        raise ParameterError(t.key("distribution"), h.tolist(), "must have rank 3")
-    static = v.nonnegative(t.key("static_friction"), t.get("static_friction"))
-    out = Wheels(
-        count=count,
-        elevation_deg=v.finite(t.key("elevation_deg"), t.get("elevation_deg")),
-        azimuth_deg=v.finite(t.key("azimuth_deg"), t.get("azimuth_deg")),
-        distribution=_frozen(h),
-        inertia=v.positive(t.key("inertia"), t.get("inertia")),
-        speed_loop_gain=v.positive(t.key("speed_loop_gain"), t.get("speed_loop_gain")),
-        quantizer_counts_per_nm=v.positive(t.key("quantizer_counts_per_nm"),
-                                           t.get("quantizer_counts_per_nm")),
-        counts_limit=_int(t.key("counts_limit"), t.get("counts_limit"), 1),
-        torque_per_count=v.positive(t.key("torque_per_count"), t.get("torque_per_count")),
-        static_friction=static,
-        sliding_friction=v.nonnegative(t.key("sliding_friction"), t.get("sliding_friction")),
-        tacho_pulses_per_rev=_int(t.key("tacho_pulses_per_rev"), t.get("tacho_pulses_per_rev"),
-                                  1),
-        max_speed_rpm=v.positive(t.key("max_speed_rpm"), t.get("max_speed_rpm")),
-    )
+def _fields_of(cls: type, t: _Table, defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Read every dataclass field of ``cls`` (except ``path``) from table ``t``."""
+    names = [f.name for f in fields(cls) if f.name != "path"]
+    d = defaults or {}
+    return {n: (t.get(n, d[n]) if n in d else t.get(n)) for n in names}
+
+
+def _parse_simple(cls: type, t: _Table, defaults: Mapping[str, Any] | None = None) -> Any:
+    obj = cls(**_fields_of(cls, t, defaults), path=t.path)
     t.finish()
-    return out
-
-
-def _parse_paddle_frame(t: _Table, types: Mapping[str, Any]) -> PaddleFrameParams:
-    tname = _str(t.key("appendage_type"), t.get("appendage_type"))
-    if tname not in types:
-        raise ParameterError(t.key("appendage_type"), tname, "must name an appendage type")
-    n = types[tname][3].count
-    bi = _vector(t.key("body_inertia"), t.get("body_inertia"))
-    pi = _vector(t.key("paddle_inertia"), t.get("paddle_inertia"))
-    for key, arr in (("body_inertia", bi), ("paddle_inertia", pi)):
-        if np.any(arr <= 0):
-            raise ParameterError(t.key(key), arr.tolist(), "must be > 0")
-    pinertia = t.get("printed_inertia", None)
-    pcoup = t.get("printed_coupling_south", None)
-    out = PaddleFrameParams(
-        appendage_type=tname,
-        body_inertia=_frozen(bi),
-        paddle_inertia=_frozen(pi),
-        interface_distance=v.positive(t.key("interface_distance"), t.get("interface_distance")),
-        cg_distance=v.positive(t.key("cg_distance"), t.get("cg_distance")),
-        printed_inertia=None
-        if pinertia is None
-        else _frozen(_vector(t.key("printed_inertia"), pinertia)),
-        printed_coupling_south=None
-        if pcoup is None
-        else _frozen(v.matrix_shape(t.key("printed_coupling_south"), pcoup, (3, n))),
-    )
-    t.finish()
-    return out
-
-
-def _parse_accelerometers(raw: Any, appendages: tuple[Appendage, ...]) -> tuple[Accelerometer, ...]:
-    if not isinstance(raw, list):
-        raise ParameterError("accelerometers", raw, "must be an array of tables")
-    out: list[Accelerometer] = []
-    by_name = {a.name: a for a in appendages}
-    for i, r in enumerate(raw):
-        t = _Table(f"accelerometers[{i}]", r)
-        name = _str(t.key("name"), t.get("name"))
-        mount = _str(t.key("mount"), t.get("mount"))
-        if mount not in by_name:
-            raise ParameterError(t.key("mount"), mount, "must name a mount ([[mounts]] name)")
-        point = _str(t.key("point"), t.get("point"))
-        app = by_name[mount]
-        pts = {p.name: p for p in app.modes.sensor_points}
-        if point not in pts:
-            raise ParameterError(t.key("point"), point,
-                                 f"must name a sensor point of appendage type {app.type_name!r}")
-        s = _vector(t.key("sensitive_axis"), t.get("sensitive_axis"))
-        if abs(float(np.linalg.norm(s)) - 1.0) > 1e-9:
-            raise ParameterError(t.key("sensitive_axis"), s.tolist(), "must be a unit vector")
-        t.finish()
-        p = pts[point]
-        out.append(Accelerometer(name, mount, point, p.position, _frozen(s), p.mode_shape))
-    return tuple(out)
-
-
-def _positive_fields(t: _Table, names: list[str]) -> dict[str, float]:
-    return {n: v.positive(t.key(n), t.get(n)) for n in names}
+    return obj
 
 
 def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
     """Validate a parsed TOML document (a mapping) into a :class:`SpacecraftDescription`."""
     root = _Table("", data)
     meta = root.table("meta") if root.has("meta") else _Table("meta", {})
-    name = _str(meta.key("name"), meta.get("name", "spacecraft"))
+    name = meta.get("name", "spacecraft")
     source = str(meta.get("source", ""))
     meta.finish()
 
     bt = root.table("body")
-    body = Body(mass=bt.get("mass"), inertia=bt.get("inertia"))
+    body = Body(mass=bt.get("mass"), inertia=bt.get("inertia"), path=bt.path)
     bt.finish()
 
-    mounts_raw = root.get("mounts", [])
-    if not isinstance(mounts_raw, list):
-        raise ParameterError("mounts", mounts_raw, "must be an array of tables ([[mounts]])")
-    types: dict[str, tuple[float, Array, Array, CantileverModes]] = {}
+    types: dict[str, tuple[Any, Any, Any, CantileverModes]] = {}
     appendages: list[Appendage] = []
-    for i, mr in enumerate(mounts_raw):
+    for i, mr in enumerate(_array_of_tables("mounts", root.get("mounts", []))):
         mt = _Table(f"mounts[{i}]", mr)
-        aname = _str(mt.key("name"), mt.get("name"))
-        if any(a.name == aname for a in appendages):
-            raise ParameterError(mt.key("name"), aname, "must be distinct among mounts")
         tname = _str(mt.key("type"), mt.get("type"))
         if tname in _RESERVED:
             raise ParameterError(mt.key("type"), tname, "must not be a reserved section name")
@@ -800,12 +985,15 @@ def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
             if tname not in root.data:
                 raise ParameterError(mt.key("type"), tname,
                                      "must name a top-level appendage-type table")
-            types[tname] = _parse_type(root.table(tname))
+            tt = root.table(tname)
+            types[tname] = (tt.get("mass"), tt.get("inertia"), tt.get("cg_offset"),
+                            _parse_modes(tt.table("modes")))
+            tt.finish()
         mass, inertia, cg, modes = types[tname]
-        rp = _vector(mt.key("interface_point"), mt.get("interface_point"))
-        rot = _parse_rotation(mt.table("rotation"))
+        app = Appendage(mt.get("name"), tname, mass, inertia, cg, mt.get("interface_point"),
+                        _parse_rotation(mt.table("rotation")), modes, path=mt.path)
         mt.finish()
-        appendages.append(Appendage(aname, tname, mass, inertia, cg, _frozen(rp), rot, modes))
+        appendages.append(app)
     apps = tuple(appendages)
 
     st = root.table("system") if root.has("system") else _Table("system", {})
@@ -820,58 +1008,39 @@ def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
     if st.has("inertia_table"):
         it = st.table("inertia_table")
         ang = v.finite_array(it.key("angles_deg"), it.get("angles_deg"), ndim=1)
-        k = ang.size
-        if k == 0:
-            raise ParameterError(it.key("angles_deg"), [], "must not be empty")
-        mats = v.matrix_shape(it.key("inertia"), it.get("inertia"), (k, 3, 3))
-        for j in range(k):
-            _inertia(f"{it.key('inertia')}[{j}]", mats[j])
-        rad = np.mod(np.radians(ang), 2 * math.pi)
-        if np.unique(np.round(rad, 12)).size != k:
-            raise ParameterError(it.key("angles_deg"), ang.tolist(), "must be distinct mod 360")
-        order = np.argsort(rad)
+        table = InertiaTable(np.radians(ang), it.get("inertia"), path=it.path)
         it.finish()
-        table = InertiaTable(_frozen(rad[order]), _frozen(mats[order]))
     st.finish()
 
     pframe = None
     if root.has("paddle_frame_model"):
-        pframe = _parse_paddle_frame(root.table("paddle_frame_model"), types)
+        pframe = _parse_simple(PaddleFrameParams, root.table("paddle_frame_model"),
+                               {"printed_inertia": None, "printed_coupling_south": None})
 
     thrusters = _parse_thrusters(root.table("thrusters")) if root.has("thrusters") else None
-    wheels = _parse_wheels(root.table("wheels")) if root.has("wheels") else None
-    accels = _parse_accelerometers(root.get("accelerometers", []), apps)
+    wheels = _parse_simple(Wheels, root.table("wheels")) if root.has("wheels") else None
 
-    sensors = None
-    if root.has("sensors"):
-        t = root.table("sensors")
-        sensors = Sensors(
-            **_positive_fields(t, ["earth_sensor_lsb_deg", "riga_lsb_deg_s"]),
-            earth_sensor_noise_3sigma_deg=v.nonnegative(
-                t.key("earth_sensor_noise_3sigma_deg"), t.get("earth_sensor_noise_3sigma_deg")),
-            riga_noise_3sigma_deg_s=v.nonnegative(
-                t.key("riga_noise_3sigma_deg_s"), t.get("riga_noise_3sigma_deg_s")),
-            orbit_rate_rad_s=v.finite(t.key("orbit_rate_rad_s"), t.get("orbit_rate_rad_s")),
-        )
+    by_name = {a.name: a for a in apps}
+    accels: list[Accelerometer] = []
+    for i, r in enumerate(_array_of_tables("accelerometers", root.get("accelerometers", []))):
+        t = _Table(f"accelerometers[{i}]", r)
+        mount = _str(t.key("mount"), t.get("mount"))
+        if mount not in by_name:
+            raise ParameterError(t.key("mount"), mount, "must name a mount ([[mounts]] name)")
+        point = _str(t.key("point"), t.get("point"))
+        app = by_name[mount]
+        pts = {p.name: p for p in app.modes.sensor_points}
+        if point not in pts:
+            raise ParameterError(t.key("point"), point,
+                                 f"must name a sensor point of appendage type {app.type_name!r}")
+        accels.append(Accelerometer(t.get("name"), mount, point, pts[point].position,
+                                    t.get("sensitive_axis"), pts[point].mode_shape, path=t.path))
         t.finish()
-    pf = None
-    if root.has("pitch_filter"):
-        t = root.table("pitch_filter")
-        pf = PitchFilter(**_positive_fields(t, ["K1", "K2", "dt"]))
-        t.finish()
-    sim = None
-    if root.has("simulation"):
-        t = root.table("simulation")
-        sim = Simulation(
-            integrator=_str(t.key("integrator"), t.get("integrator")),
-            **_positive_fields(
-                t, ["dynamics_step_s", "control_period_s", "duration_s", "step_interval_s"]
-            ),
-            step_sequence_deg=_frozen(
-                v.finite_array(t.key("step_sequence_deg"), t.get("step_sequence_deg"), ndim=1)
-            ),
-        )
-        t.finish()
+
+    sensors = _parse_simple(Sensors, root.table("sensors")) if root.has("sensors") else None
+    pf = _parse_simple(PitchFilter, root.table("pitch_filter")) if root.has("pitch_filter") \
+        else None
+    sim = _parse_simple(Simulation, root.table("simulation")) if root.has("simulation") else None
     notes: tuple[str, ...] = ()
     if root.has("provenance"):
         t = root.table("provenance")
@@ -882,7 +1051,7 @@ def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
         t.finish()
 
     root.finish(allowed_extra=set(types))
-    desc = SpacecraftDescription(
+    return SpacecraftDescription(
         name=name,
         body=body,
         appendages=apps,
@@ -891,26 +1060,13 @@ def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
         paddle_frame=pframe,
         thrusters=thrusters,
         wheels=wheels,
-        accelerometers=accels,
+        accelerometers=tuple(accels),
         sensors=sensors,
         pitch_filter=pf,
         simulation=sim,
         provenance=notes,
         source=source,
     )
-    # The assembled mass matrix must be SPD at the nominal angle (a consistency check of the
-    # couplings against the masses): checked here so that a bad file fails when loaded.
-    from flexctl.spacecraft.assembly import mass_matrix
-
-    lam = float(np.linalg.eigvalsh(mass_matrix(desc, nominal)).min())
-    if not lam > 0.0:
-        raise ParameterError(
-            f"mass matrix M(gamma = {math.degrees(nominal):g} deg)",
-            lam,
-            "must be symmetric positive definite (couplings too large for the masses and "
-            "inertias); smallest eigenvalue",
-        )
-    return desc
 
 
 def load_description(path: str | Path) -> SpacecraftDescription:
