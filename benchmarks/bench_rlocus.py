@@ -11,7 +11,9 @@ Systems (all given to both engines as the same ``control.TransferFunction``):
 * a 10th-order loop: rigid body ``1/s^2`` plus four lightly damped (zeta = 0.01) flexible modes
   with mode shapes of alternating sign, times ``(s + 0.3)``;
 * a flexible-satellite pitch loop: rigid ``1/(I s^2)``, four antisymmetric paddle modes at
-  0.1-1.3 Hz with zeta = 0.005, PD controller with a second-order roll-off filter.
+  0.1-1.3 Hz with zeta = 0.005, PD controller with a second-order roll-off filter;
+* a 20th-order loop (the top of the target range): rigid body plus nine modes at 0.1-3 Hz,
+  zeta = 0.005, alternating mode-shape signs, PD controller.
 
 Crossing-gain error. Reference: the exact crossing of the same coefficients, computed
 independently in 50-digit decimal arithmetic: ``E(w) = Dr(w) Ni(w) - Di(w) Nr(w)`` is formed
@@ -82,6 +84,16 @@ def flexible_10th() -> control.TransferFunction:
     for w, c in zip([1.5, 3.7, 6.1, 9.4], [0.5, -0.3, 0.2, -0.1], strict=True):
         g = g + c / (s**2 + 2 * 0.01 * w * s + w**2)
     return _clean((s + 0.3) * g)
+
+
+def flexible_20th() -> control.TransferFunction:
+    """Rigid body plus nine modes (0.1-3 Hz, zeta = 0.005, alternating mode-shape signs), PD."""
+    s = control.tf("s")
+    g = 1 / (2000.0 * s**2)
+    for i, f in enumerate(np.geomspace(0.1, 3.0, 9)):
+        w = 2 * math.pi * f
+        g = g + (0.2 / (i + 1)) * (-1) ** i / (2000.0 * (s**2 + 2 * 0.005 * w * s + w**2))
+    return _clean((s + 0.05) * g)
 
 
 def satellite_pitch() -> control.TransferFunction:
@@ -212,6 +224,7 @@ def main() -> None:
         ("balloon full, compensated", balloon_loop("full", COMP)),
         ("10th order, 4 flexible modes", flexible_10th()),
         ("satellite pitch, 4 paddle modes", satellite_pitch()),
+        ("20th order, 9 flexible modes", flexible_20th()),
     ]
     # warm-up (imports, caches) outside the timings
     root_locus_map(cases[0][1])
