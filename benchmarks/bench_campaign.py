@@ -94,6 +94,17 @@ def _embedded(spec: CampaignSpec, text: str, workers: int) -> float:
         return time.perf_counter() - t0
 
 
+def _startup(workers: int) -> float:
+    """Start and stop an embedded cluster like run_campaign's, running nothing [s]."""
+    from flexctl.campaign.execution import _make_client
+
+    t0 = time.perf_counter()
+    client, cluster = _make_client(None, workers)
+    client.close()
+    cluster.close()
+    return time.perf_counter() - t0
+
+
 def _serial(spec: CampaignSpec, n: int) -> float:
     """A plain loop of ``run_one`` over the first ``n`` runs (parameter draws included)."""
     t0 = time.perf_counter()
@@ -152,7 +163,10 @@ def bench_balloon(n: int, n_proc: int) -> None:
             ("one process per run (Basilisk-style)", n_proc, tp),
         ],
     )
-    print(f"scaling 1 -> 2 workers: {t1 / t2:.2f}x")
+    print(
+        f"scaling 1 -> 2 workers: {t1 / t2:.2f}x; cluster start-up + shutdown alone: "
+        f"{_startup(2):.2f} s (2 workers), {_startup(1):.2f} s (1 worker)"
+    )
 
 
 def bench_ets6(n: int, duration: float, mode: str, n_single: int, n_proc: int, chunk: int) -> None:
