@@ -20,13 +20,17 @@ from flexctl.balloon.params import DEFAULT_COMPENSATORS
 from flexctl.lti.responses import step_response
 
 
-def _best(fn, repeat: int = 20) -> float:  # noqa: ANN001
-    best = np.inf
+def _best_pair(fa, fb, repeat: int = 40) -> tuple[float, float]:  # noqa: ANN001
+    """Best-of-``repeat`` times of two callables, measured alternately (load-fair)."""
+    ba = bb = np.inf
     for _ in range(repeat):
         t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        fa()
+        t1 = time.perf_counter()
+        fb()
+        t2 = time.perf_counter()
+        ba, bb = min(ba, t1 - t0), min(bb, t2 - t1)
+    return ba, bb
 
 
 def _reference(ss: control.StateSpace, t: np.ndarray) -> np.ndarray:
@@ -49,7 +53,7 @@ def main() -> None:
         ("full K_c=1", 1.0, None, "full"),
         ("full K_c=5 compensated", 5.0, comp, "full"),
     ]
-    print(f"step response, {t.size} samples over 0..20 s; time = best of 20")
+    print(f"step response, {t.size} samples over 0..20 s; time = best of 40, measured alternately")
     hdr = (
         f"{'system':30s} {'ours ms':>9s} {'python-control ms':>18s} {'speed-up':>9s} "
         f"{'ours max err':>13s} {'p-c max err':>12s}"
@@ -61,8 +65,9 @@ def main() -> None:
         ref = _reference(ss, t)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            t_ours = _best(lambda tf=tf: step_response(tf, t))
-            t_pc = _best(lambda tf=tf: control.step_response(tf, t))
+            t_ours, t_pc = _best_pair(
+                lambda tf=tf: step_response(tf, t), lambda tf=tf: control.step_response(tf, t)
+            )
             y_ours = step_response(tf, t).y
             y_pc = np.asarray(control.step_response(tf, t).outputs)
         scale = float(np.max(np.abs(ref)))
