@@ -13,7 +13,8 @@ from flexctl.errors import ParameterError
 from flexctl.spacecraft import load_description, parse_description
 from flexctl.spacecraft.description import elementary_rotation
 
-SPEC = Path("/work/shared/spec/ets6_constants.toml")
+# the project spec sits beside the repository (../shared/spec), in CI as here
+SPEC = Path(__file__).resolve().parents[3] / "shared" / "spec" / "ets6_constants.toml"
 
 
 def spec_c1(g: float) -> np.ndarray:
