@@ -298,7 +298,9 @@ class ExactPropagator(_LinearSegmentPropagator):
             return super().propagate(x, profile, t0_ticks)
         T = profile.length
         Phi, Gam = self.phi_gamma(T)
-        out = x @ Phi.T + profile.u0 @ Gam.T
+        out = x @ Phi.T
+        if profile.u0.any():
+            out = out + profile.u0 @ Gam.T
         P = profile.cols.shape[0]
         if P == 0:
             return out
@@ -317,9 +319,13 @@ class ExactPropagator(_LinearSegmentPropagator):
         if not live.any():
             return out
         cols = profile.cols[live]
-        edges = np.stack([profile.start[:, live], profile.stop[:, live]])  # (2, N, P')
-        g = self.gamma_columns(T - edges, cols)
-        return out + np.einsum("np,npk->nk", profile.amp[:, live], g[0] - g[1])
+        amp = profile.amp[:, live]
+        start, stop = profile.start[:, live], profile.stop[:, live]
+        if not start.any():  # every pulse starts with the period (PWM): Gamma(T) is shared
+            out = out + amp @ Gam[:, cols].T
+            return out - np.einsum("np,npk->nk", amp, self.gamma_columns(T - stop, cols))
+        g = self.gamma_columns(T - np.stack([start, stop]), cols)  # (2, N, P', n)
+        return out + np.einsum("np,npk->nk", amp, g[0] - g[1])
 
 
 class RKGillPropagator(_LinearSegmentPropagator):
