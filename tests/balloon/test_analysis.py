@@ -78,3 +78,18 @@ def test_report_data_contents() -> None:
     np.testing.assert_allclose(
         r, np.sort_complex(analyze(p, 5.0, None).closed_loop_poles), rtol=1e-6, atol=1e-8
     )
+
+
+def test_axis_crossing_closed_form_routh() -> None:
+    """Simplified, uncompensated: 1 + K_c L1 = 0 meets s = j w at w^2 = M g r / I_G' and
+    K_c = I_T M g r / (I_G' a K_s) (Routh on the quartic), independent of the engine."""
+    for p in (preset("30cm"), preset("30cm").replace(I_T=25.0, R=7.0)):
+        a = analyze(p, 1.0, None, "simplified")
+        w = math.sqrt(p.Mgr / p.I_G_prime)
+        k = p.I_T * p.Mgr / (p.I_G_prime * p.motor_torque_gain * p.K_s)
+        assert len(a.axis_crossings) == 1
+        assert a.axis_crossings[0][0] == pytest.approx(k, rel=1e-9)
+        assert a.axis_crossings[0][1] == pytest.approx(w, rel=1e-9)
+    # the default compensator removes the crossing altogether in the simplified loop
+    comp = Compensator(*DEFAULT_COMPENSATORS["30cm"])
+    assert analyze(preset("30cm"), 5.0, comp, "simplified").axis_crossings == ()

@@ -37,11 +37,13 @@ def test_json_keys_and_types(capsys: pytest.CaptureFixture[str]) -> None:
     k1, k2, k3 = DEFAULT_COMPENSATORS["30cm"]
     assert d["compensator"] == {"K1": k1, "K2": k2, "K3": k3}
     assert d["error_db_at_long_pendulum"] <= -20.0 + 1e-3
+    assert d["imaginary_axis_crossings"] == []
 
 
 def test_no_compensator_and_explicit(capsys: pytest.CaptureFixture[str]) -> None:
     d = _json(capsys, "--no-compensator", "--kc", "5")
     assert d["compensator"] is None and d["stable"] is False
+    assert [round(c["kc"], 6) for c in d["imaginary_axis_crossings"]] == [1.213333]
     d = _json(capsys, "--no-compensator", "--kc", "1.0", "--model", "full")
     assert d["model"] == "full" and len(d["open_loop_poles"]) == 6
     d = _json(capsys, "--compensator", "0.2,16,0.15")

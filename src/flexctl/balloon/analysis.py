@@ -75,6 +75,10 @@ class BalloonAnalysis:
         |theta3/thetaS (j w1)| [dB].
     margins : Margins
         Stability margins of L.
+    axis_crossings : tuple of (float, float)
+        ``(K_c, omega)`` where a closed-loop branch crosses the imaginary axis as K_c varies
+        (other parameters fixed): exact gains from :func:`flexctl.rlocus.root_locus_map` [-],
+        frequencies [rad/s].
     """
 
     params: BalloonParams
@@ -94,6 +98,7 @@ class BalloonAnalysis:
     error_db_at_long_pendulum: float
     output_db_at_long_pendulum: float
     margins: Margins
+    axis_crossings: tuple[tuple[float, float], ...]
 
 
 def analyze(
@@ -145,6 +150,10 @@ def analyze(
         error_db_at_long_pendulum=20.0 * math.log10(abs(e1)),
         output_db_at_long_pendulum=20.0 * math.log10(abs(o1)),
         margins=stability_margins(L),
+        axis_crossings=tuple(
+            (float(c.gain), float(c.omega))
+            for c in root_locus_map(model.open_loop(p, 1.0, compensator, form)).crossings
+        ),
     )
 
 

@@ -61,6 +61,8 @@ def summary_lines(a: BalloonAnalysis) -> list[str]:
         "open-loop zeros:   " + (", ".join(_fmt_c(z) for z in a.open_loop_zeros) or "none"),
         "closed-loop poles: " + ", ".join(_fmt_c(z) for z in a.closed_loop_poles),
         f"stable: {'yes' if a.stable else 'no'} (largest real part {a.max_real_part:.4g} 1/s)",
+        "imaginary-axis crossings as K_c varies: "
+        + (", ".join(f"K_c = {k:.6g} at {w:.5g} rad/s" for k, w in a.axis_crossings) or "none"),
         f"margins (python-control): gain {mtxt('gain_margin', '')} at "
         f"{mtxt('gain_margin_omega', ' rad/s')}, phase {mtxt('phase_margin_deg', ' deg')} at "
         f"{mtxt('phase_margin_omega', ' rad/s')}, stability margin {mtxt('stability_margin', '')}",
