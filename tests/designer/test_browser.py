@@ -48,7 +48,8 @@ def _balloon_gains(page: Any) -> tuple[float, float, float]:
 
 
 def _library_poles(kc: float, gains: tuple[float, float, float]) -> np.ndarray:
-    cl = model.closed_loop(preset("30cm"), kc=kc, compensator=Compensator(*gains), form="full")
+    cl = model.closed_loop(preset("30cm"), kc=kc, compensator=Compensator(*gains),
+                           form="simplified")
     return np.asarray(control.poles(cl))
 
 
@@ -135,7 +136,8 @@ def test_click_on_the_locus_reads_out_at_s(
     wait_revision(page, r)
     ro = "#pick-readout"
     s = complex(attr(page, ro, "data-s-re"), attr(page, ro, "data-s-im"))
-    loop = model.open_loop(preset("30cm"), kc=1.0, compensator=Compensator(*gains), form="full")
+    loop = model.open_loop(preset("30cm"), kc=1.0, compensator=Compensator(*gains),
+                           form="simplified")
     q = root_locus_map(loop).at(s)
     assert attr(page, ro, "data-gain") == pytest.approx(q.gain, rel=1e-9)
     assert attr(page, ro, "data-zeta") == pytest.approx(q.zeta, rel=1e-9)
@@ -255,6 +257,7 @@ def test_server_survives_malformed_requests(
     wait_revision(page, r)
     assert gain(page) == 3.0
     fresh = open_designer(browser_context, designer_server.url)
-    assert len(displayed_poles(fresh)) == 8
+    gains = _balloon_gains(fresh)
+    _assert_same_poles(displayed_poles(fresh), _library_poles(gain(fresh), gains))
     page.close()
     fresh.close()

@@ -120,7 +120,8 @@ def test_balloon_loop_equals_the_balloon_model_open_loop() -> None:
 
     s = update(initial_state(LoopSpec(kind="balloon")), SetBalloonGains(0.3, 0.4, 0.5))
     num, den = open_loop(s)
-    ref = model.open_loop(preset("30cm"), kc=1.0, compensator=Compensator(0.3, 0.4, 0.5))
+    ref = model.open_loop(preset("30cm"), kc=1.0, compensator=Compensator(0.3, 0.4, 0.5),
+                          form=s.loop.form)
     w = np.logspace(-2, 2, 50)
     ours = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
     theirs = control.frequency_response(ref, w).complex.ravel()

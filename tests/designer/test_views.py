@@ -68,10 +68,12 @@ def test_closed_loop_poles_step_bode_margins_match_python_control(gain: float) -
 def test_balloon_views_match_the_balloon_model() -> None:
     from flexctl.balloon import Compensator, model, preset
 
-    s = update(initial_state(LoopSpec(kind="balloon")), SetBalloonGains(0.3, 16.0, 0.2))
+    s = update(initial_state(LoopSpec(kind="balloon", form="full")),
+               SetBalloonGains(0.3, 16.0, 0.2))
     s = update(s, SetGain(3.0))
     v = compute_views(s, overlay=False)
-    cl = model.closed_loop(preset("30cm"), kc=3.0, compensator=Compensator(0.3, 16.0, 0.2))
+    cl = model.closed_loop(preset("30cm"), kc=3.0, compensator=Compensator(0.3, 16.0, 0.2),
+                           form="full")
     _match(v.closed_loop_poles, control.poles(cl), 1e-7)
     assert v.swing_band is not None
     w1 = np.sqrt(9.8 / 20.0)  # line pendulum sqrt(g/l); the exact long period is close to it

@@ -474,7 +474,7 @@ class DesignerApp:
         self.expr_apply = pn.widgets.Button(label="open loop", css_classes=["expr-apply"])
         self.expr_apply.on_click(self._on_expr)
         self.form_select = pn.widgets.Select(
-            label="balloon model", options=["full", "simplified"], value=self.state.loop.form,
+            label="balloon model", options=["simplified", "full"], value=self.state.loop.form,
             visible=self.state.loop.kind == "balloon", width=160, css_classes=["form-select"],
         )
         self.form_select.param.watch(self._on_form, "value")

@@ -1,9 +1,10 @@
 """Design files: export and import of a designer state as JSON.
 
-For the balloon loop the file is the one ``flexctl balloon analyze --design FILE`` reads (written
-and read by :mod:`flexctl.balloon.design` when it is available); the designer adds its own keys
-(``"designer"``: compensator roots, requirements) that the CLI ignores. For other loops the file
-holds the loop, the gain and the compensator roots.
+For the balloon loop the file is exactly the one ``flexctl balloon analyze --design FILE`` reads
+(:mod:`flexctl.balloon.design`: preset, kc, K1/K2/K3 compensator, model form, parameter
+overrides; it accepts no other keys, so the designer's requirements are not stored in it). For
+the other loops the file is the designer's own (``"format": "flexctl-design"``): the loop, the
+gain, the compensator roots and the requirements. :func:`loads` reads both.
 """
 
 from __future__ import annotations
@@ -31,19 +32,44 @@ def _pairs(roots: tuple[complex, ...]) -> list[list[float]]:
     return [[z.real, z.imag] for z in roots]
 
 
+def _balloon_design(state: DesignState) -> Any:
+    """The :class:`flexctl.balloon.design.Design` of a balloon state."""
+    from flexctl.balloon import Compensator
+    from flexctl.balloon.design import Design
+
+    gains = balloon_gains(state)
+    if (state.zeros or state.poles) and gains is None:
+        raise ParameterError(
+            "compensator",
+            f"{len(state.zeros)} zeros, {len(state.poles)} poles",
+            "must be one zero pair and one pole pair with equal real parts (K1/K2/K3 form) "
+            "to export a balloon design",
+            show_value=True,
+        )
+    comp = None if gains is None else Compensator(*gains)
+    loop = state.loop
+    return Design(
+        preset=loop.preset, kc=state.gain, compensator=comp, model=loop.form,
+        params=dict(loop.params),
+    )
+
+
 def design_to_dict(state: DesignState) -> dict[str, Any]:
-    """JSON-ready dict of ``state``'s design (loop, gain, compensator, requirements)."""
+    """JSON-ready dict of ``state``'s design.
+
+    Balloon: the CLI's design-file object. Other loops: the designer's own format.
+    """
+    if state.loop.kind == "balloon":
+        return dict(_balloon_design(state).as_dict())
     loop = state.loop
     req = state.requirements
-    out: dict[str, Any] = {
+    return {
         "format": FORMAT,
         "version": 1,
         "loop": {
             "kind": loop.kind,
             "expression": loop.expression,
             "axis": loop.axis,
-            "form": loop.form,
-            "preset": loop.preset,
             "params": dict(loop.params),
             "num": list(loop.num),
             "den": list(loop.den),
@@ -52,28 +78,22 @@ def design_to_dict(state: DesignState) -> dict[str, Any]:
         "compensator_roots": {"zeros": _pairs(state.zeros), "poles": _pairs(state.poles)},
         "requirements": {"zeta_min": req.zeta_min, "ts_max": req.ts_max, "wn_min": req.wn_min},
     }
-    if loop.kind == "balloon":
-        gains = balloon_gains(state)
-        if state.zeros or state.poles:
-            if gains is None:
-                raise ParameterError(
-                    "compensator",
-                    "roots",
-                    "must be one zero pair and one pole pair with equal real parts (K1/K2/K3 "
-                    "form) to export a balloon design",
-                )
-        out.update(
-            {
-                "preset": loop.preset,
-                "form": loop.form,
-                "kc": state.gain,
-                "params": dict(loop.params),
-                "compensator": None
-                if gains is None
-                else {"K1": gains[0], "K2": gains[1], "K3": gains[2]},
-            }
-        )
-    return out
+
+
+def _from_balloon(d: dict[str, Any]) -> DesignState:
+    from flexctl.balloon.design import design_from_dict as balloon_design_from_dict
+    from flexctl.designer.state import SetBalloonGains, _set_balloon
+
+    design = balloon_design_from_dict(d)
+    loop = LoopSpec(
+        kind="balloon", preset=design.preset, form=design.model,
+        params=tuple(sorted(design.params.items())),
+    )
+    state = DesignState(loop=loop, gain=design.kc)
+    if design.compensator is not None:
+        c = design.compensator
+        state = _set_balloon(state, SetBalloonGains(c.K1, c.K2, c.K3))
+    return state
 
 
 def _get(d: Any, key: str, field: str) -> Any:
@@ -101,6 +121,8 @@ def design_from_dict(d: Any) -> DesignState:
     """Rebuild a :class:`DesignState` from a design dict (validated, one-line errors)."""
     if not isinstance(d, dict):
         raise ParameterError("design", type(d).__name__, "must be a JSON object")
+    if d.get("format") != FORMAT:
+        return _from_balloon(d)  # the balloon CLI's design file
     loop_d = _get(d, "loop", "design")
     params = loop_d.get("params", {}) if isinstance(loop_d, dict) else {}
     if not isinstance(params, dict):
@@ -109,8 +131,6 @@ def design_from_dict(d: Any) -> DesignState:
         kind=str(_get(loop_d, "kind", "design.loop")),
         expression=str(loop_d.get("expression", "")),
         axis=str(loop_d.get("axis", "")),
-        form=str(loop_d.get("form", "full")),
-        preset=str(loop_d.get("preset", "30cm")),
         params=tuple(sorted((str(k), parse_number(f"design.loop.params.{k}", v))
                             for k, v in params.items())),
         num=tuple(parse_number("design.loop.num", x) for x in loop_d.get("num", [])),

@@ -46,8 +46,9 @@ class LoopSpec:
         Transfer-function text for ``kind="expr"``, e.g. ``"(s+2)/(s*(s^2+2*s+5))"``.
     axis : {"roll", "pitch", "yaw"}
         ETS-VI axis for ``kind="ets6"``.
-    form : {"full", "simplified"}
-        Balloon model form (double pendulum, or ``l -> inf``).
+    form : {"simplified", "full"}
+        Balloon model form (``l -> inf``, the default of ``flexctl balloon analyze`` and of the
+        preset's tuned compensator; or the full double pendulum).
     preset : str
         Balloon preset name.
     params : tuple of (str, float)
@@ -59,7 +60,7 @@ class LoopSpec:
     kind: str
     expression: str = ""
     axis: str = ""
-    form: str = "full"
+    form: str = "simplified"
     preset: str = "30cm"
     params: tuple[tuple[str, float], ...] = field(default=())
     num: tuple[float, ...] = ()
