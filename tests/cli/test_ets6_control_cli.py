@@ -1,0 +1,59 @@
+"""``flexctl ets6 design`` / ``compare`` and the simulate --json keys of the control modes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from flexctl.cli import main
+
+
+def test_design_json_writes_record_and_figures(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["ets6", "design", "--mode", "wheel", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["mode"] == "wheel" and doc["stable"] is True
+    assert set(doc["margins"]) == {"roll", "pitch", "yaw"}
+    assert doc["robustness"]["n_points"] == 81
+    rec = json.loads((tmp_path / "wheel_record.json").read_text())
+    assert rec["spectral_radius"] == doc["spectral_radius"]
+    for name in ("wheel_locus.png", "wheel_bode.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_design_bad_mode_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["ets6", "design", "--mode", "hinf"])
+    assert exc.value.code == 2
+
+
+def test_simulate_json_has_step_metrics_and_stable(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["ets6", "simulate", "--mode", "freqshape", "--duration", "60", "--no-plots",
+               "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["stable"] is True
+    assert set(doc["step_metrics"]) == {"roll", "pitch", "yaw"}
+    assert set(doc["step_metrics"]["roll"]) == {"rise_time_s", "settling_time_s",
+                                                "overshoot_pct", "steady_error_deg"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["lqg", "freqshape", "wheel"])
+def test_reference_run_2500_s(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                              mode: str) -> None:
+    rc = main(["ets6", "simulate", "--mode", mode, "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["sim_time_s"] == 2500.0 and doc["stable"] is True
+    limit = 200.0 if mode == "wheel" else 120.0
+    for ax in ("roll", "yaw"):
+        assert doc["step_metrics"][ax]["settling_time_s"] < limit
+    # no axis destabilised: the error after settling stays small over the whole run
+    assert max(doc["max_abs_attitude_error_settled_deg"]) < 0.05
+    for name in ("attitude", "rates", "torque", "actuators"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
