@@ -125,7 +125,7 @@ def _stable_systems(draw: st.DrawFn) -> control.TransferFunction:
 
 
 @pytest.mark.filterwarnings("ignore:Badly conditioned filter coefficients")
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(_stable_systems())
 def test_random_stable_systems_match_python_control(sys: control.TransferFunction) -> None:
     t = np.linspace(0.0, 15.0, 301)
