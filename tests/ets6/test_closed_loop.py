@@ -295,3 +295,22 @@ def test_same_seed_same_run_different_seed_different_noise() -> None:
     c = run_closed_loop(setup, ctl, Exact(), seeds=[6]).data
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
+
+
+def test_pacc_outputs_equal_the_model_map_on_the_accelerations() -> None:
+    sc = Scenario(duration_s=20.0, sensor_noise=False, initial_rate_deg_s=(0.01, -0.01, 0.02))
+    setup = make_setup(sc)
+    ep = setup.plant0
+    tel = run_closed_loop(setup, make_controller("pd", setup), Exact(), capture_inputs=True)
+    assert tel.inputs is not None
+    res = simulate(ep.plant, Exact(), np.concatenate([np.zeros(23), np.radians([0.01, -0.01,
+                   0.02]), np.zeros(14)]), duration_ticks=80 * 250_000, period_ticks=250_000,
+                   schedule=tel.inputs)
+    assert res.x is not None
+    k = 40  # the sample at 10 s uses the input's left limit (that of the cycle before)
+    u_left = tel.inputs[k - 1].value_at(250_000 - 0.5)
+    zdd = ep.accelerations(res.x[k], u_left)
+    want = zdd @ setup.plant0.model.pacc_map().T
+    got = tel.frame()[[f"pacc_{i}_m_s2" for i in range(1, 7)]].to_numpy()[k]
+    assert np.abs(want).max() > 1e-9  # the paddles do vibrate
+    np.testing.assert_allclose(got, want[0], rtol=1e-9, atol=1e-15)

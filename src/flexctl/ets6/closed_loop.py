@@ -210,6 +210,7 @@ class _Loop:
         self.tacho_phase = np.zeros((n, 4))
         self.angle_inc = np.zeros((n, 4))
         self.pending_seg: Any = None
+        self.command: FloatArray | None = None
         self.wheel_h = setup.wheels.inertia * setup.wheels.distribution.T  # (4, 3) [N m s / rad/s]
         self.fine_step: int | None = None
         self.u_end = np.zeros((n, N_INPUTS))
@@ -244,10 +245,9 @@ class _Loop:
         nd = ep.n_dof
         z, zd = x[:, :nd], x[:, nd:]
         att, rate = z[:, 3:6], zd[:, 3:6]
-        zdd = ep.accelerations(x, self.u_end)
-        pacc = zdd @ ep.pacc.T
+        pacc = x @ ep.pacc_from_x + self.u_end @ ep.pacc_from_u
         sens = setup.sensors
-        iru = measure_iru(att[:, [0, 2]], rate[:, [0, 2]], sens)
+        iru = measure_iru(att[:, 0::2], rate[:, 0::2], sens)  # roll and yaw
         pitch_true = att[:, 1]
         if setup.scenario.pitch_orbit_reference:
             pitch_true = pitch_true - sens.orbit_rate_rad_s * t_s
@@ -266,7 +266,10 @@ class _Loop:
             tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
             self.tacho_phase = tacho.phase
             pulses, measured_speed = tacho.pulses, tacho.measured_speed
-        command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
+        if self.command is None or not np.array_equal(self.command[0], self.cmd_table[k]):
+            self.command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
+            self.command.setflags(write=False)  # shared by the cycles with the same command
+        command = self.command
         att_m = np.empty((n, 3))
         att_m[:, 0], att_m[:, 1], att_m[:, 2] = iru.angle[:, 0], pitch_est, iru.angle[:, 1]
         rate_m = np.empty((n, 3))

@@ -41,6 +41,9 @@ class Ets6Plant:
         Angular momentum of body and paddles ``h = momentum_rows @ z'`` [N m s] (rows of M).
     n_dof : int
         Number of generalised coordinates (20).
+    pacc_from_x, pacc_from_u : ndarray, shapes (2 n_dof, 6) and (9, 6)
+        The PACC outputs as ``x @ pacc_from_x + u @ pacc_from_u`` (``pacc @ z''`` folded with
+        ``z'' = A[n:] x + B[n:] u``), precomputed for the per-cycle sampling.
     """
 
     model: HybridModel
@@ -48,6 +51,8 @@ class Ets6Plant:
     pacc: NDArray[np.float64]
     momentum_rows: NDArray[np.float64]
     n_dof: int
+    pacc_from_x: NDArray[np.float64]
+    pacc_from_u: NDArray[np.float64]
 
     def accelerations(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
         """``z''`` (N, n_dof) for states (N, 2 n_dof) and inputs (N, 9)."""
@@ -63,5 +68,8 @@ def build_plant(model: HybridModel, thrusters: ThrusterParams) -> Ets6Plant:
     w[3:, THRUST_COLS] = unit_torque_matrix(thrusters)
     w[3:, TORQUE_COLS] = np.eye(3)
     plant = LinearPlant.second_order(model.M, model.D, model.K, model.B_ft @ w)
-    return Ets6Plant(model, plant, pacc_output_matrix(model), np.array(model.M[3:6, :]),
-                     model.n_dof)
+    n = model.n_dof
+    pacc = pacc_output_matrix(model)
+    return Ets6Plant(model, plant, pacc, np.array(model.M[3:6, :]), n,
+                     np.ascontiguousarray((pacc @ plant.A[n:]).T),
+                     np.ascontiguousarray((pacc @ plant.B[n:]).T))
