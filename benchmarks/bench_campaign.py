@@ -169,7 +169,9 @@ def bench_balloon(n: int, n_proc: int) -> None:
     )
 
 
-def bench_ets6(n: int, duration: float, mode: str, n_single: int, n_proc: int, chunk: int) -> None:
+def bench_ets6(
+    n: int, duration: float, mode: str, n_single: int, n_proc: int, chunk: int, one_worker: bool
+) -> None:
     text = ETS6.format(runs=n, chunk=chunk, mode=mode, duration=duration)
     spec = parse_spec_text(text)
     kind = KINDS["ets6"]
@@ -182,7 +184,7 @@ def bench_ets6(n: int, duration: float, mode: str, n_single: int, n_proc: int, c
     )
     tb = time.perf_counter() - t0
     t2 = _embedded(spec, text, 2)
-    t1 = _embedded(spec, text, 1)
+    t1 = _embedded(spec, text, 1) if one_worker else float("nan")
     ts = _serial(spec, n_single)
     tp = _process_per_run(text, n_proc)
     _table(
@@ -207,6 +209,8 @@ def main() -> None:
     ap.add_argument("--balloon-runs", type=int, default=4000)
     ap.add_argument("--balloon-proc-runs", type=int, default=10)
     ap.add_argument("--skip-ets6", action="store_true")
+    ap.add_argument("--skip-balloon", action="store_true")
+    ap.add_argument("--skip-one-worker", action="store_true", help="ETS-VI: 2 workers only")
     ap.add_argument("--ets6-runs", type=int, default=250)
     ap.add_argument("--duration", type=float, default=2500.0)
     ap.add_argument("--mode", default="pd")

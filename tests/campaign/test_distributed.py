@@ -146,6 +146,7 @@ def _wait_chunks(directory: Path, at_least: int, timeout: float = 60.0) -> int:
     raise TimeoutError(f"{directory}: fewer than {at_least} chunks after {timeout} s")
 
 
+@pytest.mark.slow
 def test_external_cluster_equals_embedded(
     external_cluster: ExternalCluster, embedded_run: Path, make_spec: Callable, tmp_path: Path
 ) -> None:
