@@ -222,6 +222,8 @@ class _Loop:
         if sc.pitch_orbit_reference:
             t = np.arange(sc.n_cycles + 1) * self.period_s
             self.cmd_table[:, 1] += setup.sensors.orbit_rate_rad_s * t
+        self.cmd_new = np.concatenate(
+            [[True], np.any(np.diff(self.cmd_table, axis=0) != 0.0, axis=1)])
 
     def plant_update(self, t_ticks: int) -> Any:
         if self.setup.scenario.paddle_rate_deg_per_day == 0.0:
@@ -266,14 +268,12 @@ class _Loop:
             tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
             self.tacho_phase = tacho.phase
             pulses, measured_speed = tacho.pulses, tacho.measured_speed
-        if self.command is None or not np.array_equal(self.command[0], self.cmd_table[k]):
+        if self.command is None or self.cmd_new[k]:
             self.command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
             self.command.setflags(write=False)  # shared by the cycles with the same command
         command = self.command
-        att_m = np.empty((n, 3))
-        att_m[:, 0], att_m[:, 1], att_m[:, 2] = iru.angle[:, 0], pitch_est, iru.angle[:, 1]
-        rate_m = np.empty((n, 3))
-        rate_m[:, 0], rate_m[:, 1], rate_m[:, 2] = iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]
+        att_m = np.column_stack((iru.angle[:, 0], pitch_est, iru.angle[:, 1]))
+        rate_m = np.column_stack((iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]))
         meas = Measurements(
             t_s=t_s,
             attitude_rad=att_m,

@@ -15,7 +15,7 @@ float32 on entry and the command is computed in float32 and returned as float64.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -110,6 +110,8 @@ class PDController:
     kd: tuple[float, float, float]
     actuator: str = "thrusters"
     dtype: Any = np.float64
+    _kp: NDArray[Any] = field(init=False, repr=False, compare=False)
+    _kd: NDArray[Any] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -119,6 +121,9 @@ class PDController:
         v.one_of("controller.actuator", self.actuator, ("thrusters", "wheels"))
         if np.dtype(self.dtype) not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise ParameterError("controller.dtype", str(self.dtype), "must be float32 or float64")
+        dt = np.dtype(self.dtype)
+        object.__setattr__(self, "_kp", np.asarray(self.kp, dtype=dt))
+        object.__setattr__(self, "_kd", np.asarray(self.kd, dtype=dt))
 
     @classmethod
     def from_bandwidth(
@@ -149,9 +154,8 @@ class PDController:
 
     def step(self, state: None, meas: Measurements) -> tuple[Commands, None]:
         """One cycle of the PD law (in ``dtype`` arithmetic)."""
-        dt = np.dtype(self.dtype)
-        kp = np.asarray(self.kp, dtype=dt)
-        kd = np.asarray(self.kd, dtype=dt)
+        dt = self._kp.dtype
+        kp, kd = self._kp, self._kd
         err = meas.attitude_rad.astype(dt) - meas.command_rad.astype(dt)
         torque = (-(kp * err) - kd * meas.rate_rad_s.astype(dt)).astype(np.float64)
         if self.actuator == "thrusters":
