@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import control
 import numpy as np
 import pytest
@@ -58,3 +60,36 @@ def test_tap_on_the_locus_uses_at_s() -> None:
     assert app.state.gain == pytest.approx(q.gain, rel=1e-12)
     assert pick.zeta == pytest.approx(q.zeta) and pick.wn == pytest.approx(q.wn)
     assert app.state.gain == pytest.approx(6.0, rel=0.02)  # near the Routh crossing K = 6
+
+
+def test_export_and_import_through_the_page(tmp_path) -> None:  # noqa: ANN001
+    from flexctl.designer import design_file
+
+    app = DesignerApp(LoopSpec(kind="balloon"))
+    app.gain_entry.value = "3"
+    text = app._export_json().getvalue()
+    other = DesignerApp(LoopSpec(kind="balloon"))
+    other.import_json.value = text.encode()
+    assert other.state.gain == 3.0
+    assert other.state.zeros[0] == pytest.approx(app.state.zeros[0], rel=1e-12)
+    a, b = json.loads(design_file.dumps(other.state)), json.loads(text)
+    assert a["compensator"] == pytest.approx(b["compensator"], rel=1e-12) and a["kc"] == b["kc"]
+    other.import_json.value = b"{broken"
+    assert "valid JSON" in other.error_pane.object and other.state.gain == 3.0
+    png = app._export_fig("png").getvalue()
+    assert png[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow  # the tuner's differential evolution takes a few seconds
+def test_robust_tuner_button_applies_the_tuner_result() -> None:
+    from flexctl.balloon import preset
+    from flexctl.balloon.tuning import tune_robust
+
+    app = DesignerApp(LoopSpec(kind="balloon"))
+    app.tune_button.clicks += 1  # no server: runs synchronously
+    ref = tune_robust(preset("30cm"), spread=0.2, kc=5.0, form="simplified",
+                      parameter="swing_frequency", samples=9, error_db_max=-20.0, seed=1)
+    assert 'data-state="done"' in app.tune_pane.object
+    k = app.views.balloon_gains
+    assert k is not None
+    np.testing.assert_allclose(k, ref.compensator.as_tuple(), rtol=1e-9)

@@ -327,6 +327,13 @@ class DesignerApp:
                 x0, x1, y0, y1 = v.extent
                 self.locus_fig.x_range.update(start=x0, end=x1)
                 self.locus_fig.y_range.update(start=y0, end=y1)
+            m = v.margins
+            title: Any = self.mag_fig.title
+            title.text = (
+                f"Bode magnitude (loop GM {_fmt(m.gain_margin_db)} dB at "
+                f"{_fmt(m.gain_margin_omega)} rad/s, PM {_fmt(m.phase_margin_deg)} deg at "
+                f"{_fmt(m.phase_margin_omega)} rad/s)"
+            )
             mags = np.concatenate([v.out_mag_db, v.err_mag_db])
             top = float(np.max(mags)) + 5.0
             # notches of exact dipoles go to -1000s of dB; show down to 120 dB below the top

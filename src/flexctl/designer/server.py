@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from flexctl._validate import one_of
 from flexctl.designer.plant import LoopSpec, build_plant, loop_spec_from_name
 from flexctl.errors import ParameterError
 
@@ -72,7 +71,6 @@ def serve(
         raise ParameterError("--port", port, "must be an integer in 0..65535")
     if not host or any(c.isspace() for c in host):
         raise ParameterError("--host", host, "must be a host name or address")
-    one_of("show", str(bool(show)), ("True", "False"))
     origins = [f"{host}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
     server = pn.serve(
         {APP_PATH: make_app_factory(spec)},
