@@ -86,3 +86,32 @@ def test_small_ets6_campaign_and_replay(tmp_path: Path) -> None:
     assert res.identical, res.differences
     assert res.replayed_in == "chunk"
     assert res.alone_max_abs_diff < 1e-12
+
+
+def test_structural_dispersion_reaches_the_assembled_model() -> None:
+    # reference: the hybrid-coordinate model (41): K = blockdiag(0, 0, Omega^2), D = 2 zeta Omega,
+    # so frequency factor f scales K's modal block by f^2 and D's by f * (damping factor)
+    from flexctl.campaign.kinds import ets6_description_dispersed
+    from flexctl.spacecraft import assemble, ets6_description
+
+    cfg = dict(KIND.base_defaults)
+    nom = assemble(ets6_description(), np.pi)
+    cfg.update(modal_frequency_scale=1.1, modal_damping_scale=2.0, inertia_scale=1.05)
+    disp = assemble(ets6_description_dispersed(cfg), np.pi)
+    k_nom, k_disp = np.asarray(nom.K)[6:, 6:], np.asarray(disp.K)[6:, 6:]
+    d_nom, d_disp = np.asarray(nom.D)[6:, 6:], np.asarray(disp.D)[6:, 6:]
+    assert np.allclose(k_disp, 1.21 * k_nom, rtol=1e-12)
+    assert np.allclose(d_disp, 2.2 * d_nom, rtol=1e-12)
+    i0 = np.asarray(ets6_description().body.inertia)
+    assert np.allclose(disp.inertia, nom.inertia + 0.05 * i0, rtol=1e-12)
+    cfg.update(modal_frequency_scale=1.0, modal_damping_scale=1.0, inertia_scale=1.0)
+    assert ets6_description_dispersed(cfg) is ets6_description()
+
+
+def test_dispersed_inertia_changes_the_run() -> None:
+    cfg = dict(KIND.base_defaults)
+    cfg.update(duration_s=40.0, sensor_noise=False, thruster_force_sigma=0.0)
+    a = KIND.run_one(run_seed(1, 0), cfg)
+    cfg["inertia_scale"] = 1.3
+    b = KIND.run_one(run_seed(1, 0), cfg)
+    assert a.metrics["roll_error_rms"] != b.metrics["roll_error_rms"]

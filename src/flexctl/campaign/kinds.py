@@ -526,6 +526,9 @@ _ETS6_BASE: tuple[tuple[str, Any], ...] = (
     ("initial_roll", 0.0),
     ("initial_pitch", 0.0),
     ("initial_yaw", 0.0),
+    ("modal_frequency_scale", 1.0),
+    ("modal_damping_scale", 1.0),
+    ("inertia_scale", 1.0),
     ("settle_s", 150.0),
 )
 
@@ -535,7 +538,12 @@ _ETS6_PARAMS: tuple[ParamInfo, ...] = (
     ParamInfo("initial_roll", "rad", "initial roll attitude"),
     ParamInfo("initial_pitch", "rad", "initial pitch attitude"),
     ParamInfo("initial_yaw", "rad", "initial yaw attitude"),
+    ParamInfo("modal_frequency_scale", "1", "factor on every paddle cantilever-mode frequency"),
+    ParamInfo("modal_damping_scale", "1", "factor on every paddle cantilever-mode damping"),
+    ParamInfo("inertia_scale", "1", "factor on the main-body inertia I0"),
 )
+
+_ETS6_STRUCTURE = ("modal_frequency_scale", "modal_damping_scale", "inertia_scale")
 
 _AXES = ("roll", "pitch", "yaw")
 
@@ -593,6 +601,44 @@ def _ets6_scenario(config: Config) -> Any:
     )
 
 
+def ets6_description_dispersed(config: Config) -> Any:
+    """The ETS-VI preset description with the config's structural factors applied.
+
+    ``modal_frequency_scale`` and ``modal_damping_scale`` multiply every appendage's
+    cantilever-mode frequencies and damping ratios; ``inertia_scale`` multiplies the main-body
+    inertia I0, and the tabulated total inertia (which the assembly uses in place of the sum of
+    the parts) is shifted by the same change, (inertia_scale - 1) I0, at every paddle angle.
+    Returns the preset itself when every factor is 1.
+    """
+    import dataclasses
+
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    fs, ds, js = (float(config[k]) for k in _ETS6_STRUCTURE)
+    if fs == 1.0 and ds == 1.0 and js == 1.0:
+        return desc
+    apps = tuple(
+        dataclasses.replace(
+            a,
+            modes=dataclasses.replace(
+                a.modes,
+                frequency_hz=np.asarray(a.modes.frequency_hz) * fs,
+                damping=np.asarray(a.modes.damping) * ds,
+            ),
+        )
+        for a in desc.appendages
+    )
+    i0 = np.asarray(desc.body.inertia, dtype=float)
+    body = dataclasses.replace(desc.body, inertia=i0 * js)
+    table = desc.inertia_table
+    if table is not None:
+        table = dataclasses.replace(
+            table, inertia=np.asarray(table.inertia) + (js - 1.0) * i0[None, :, :]
+        )
+    return dataclasses.replace(desc, appendages=apps, body=body, inertia_table=table)
+
+
 def _ets6_check(config: Config) -> None:
     from flexctl.ets6.closed_loop import INTEGRATORS
     from flexctl.ets6.modes import MODES
@@ -602,7 +648,11 @@ def _ets6_check(config: Config) -> None:
     positive("base.settle_s", config["settle_s"])
     if not isinstance(config["sensor_noise"], bool):
         raise ParameterError("base.sensor_noise", config["sensor_noise"], "must be true or false")
-    _ets6_scenario(config)
+    for k in _ETS6_STRUCTURE:
+        positive(k, config[k])
+    from flexctl.ets6 import make_setup
+
+    make_setup(_ets6_scenario(config), ets6_description_dispersed(config))
 
 
 def _sim_seed(seed: np.random.SeedSequence) -> int:
@@ -655,7 +705,9 @@ def ets6_chunk(
     Each distinct configuration (everything but the seed) builds one
     :func:`flexctl.ets6.make_setup` and one :func:`flexctl.ets6.run_closed_loop` call with the
     runs' seeds as its batch axis; the thruster-force dispersion and the sensor noise of each run
-    are drawn by the simulator from the run's own seed.
+    are drawn by the simulator from the run's own seed. The controller is always designed on the
+    nominal ETS-VI model (``make_controller`` on the undispersed setup) and simulated on the
+    dispersed one (:func:`ets6_description_dispersed`).
     """
     import json
 
@@ -668,8 +720,10 @@ def ets6_chunk(
     for members in groups.values():
         cfg = configs[members[0]]
         scenario = _ets6_scenario(cfg)
-        setup = make_setup(scenario)
-        ctl = make_controller(str(cfg["mode"]), setup)
+        nominal = make_setup(scenario)
+        desc = ets6_description_dispersed(cfg)
+        setup = nominal if desc is nominal.description else make_setup(scenario, desc)
+        ctl = make_controller(str(cfg["mode"]), nominal)
         integ = make_integrator(str(cfg["integrator"]), scenario)
         tel = run_closed_loop(setup, ctl, integ, seeds=[_sim_seed(seeds[k]) for k in members])
         for j, k in enumerate(members):
