@@ -335,30 +335,48 @@ def _parse_base(kind: Kind, raw: Any) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(merged.items()))
 
 
+def _param_entry(kind: Kind, field: str, name: str, entry: Any) -> tuple[dict[str, Any], float]:
+    """Check that ``name`` is a parameter of ``kind`` and ``entry`` a table with a valid unit.
+
+    Returns the table and the factor converting the given unit to the parameter's SI unit.
+    """
+    info = kind.parameter(name)
+    if info is None:
+        raise ParameterError(
+            field,
+            name,
+            f"unknown parameter of kind {kind.name!r}; known: "
+            + ", ".join(p.name for p in kind.parameters),
+        )
+    table = _table(field, entry)
+    if "unit" not in table:
+        raise ParameterError(f"{field}.unit", None, f"is required (the SI unit is {info.unit!r})")
+    return table, _unit_factor(f"{field}.unit", table["unit"], info.unit)
+
+
+def _low_high(field: str, entry: dict[str, Any], factor: float, what: str) -> tuple[float, float]:
+    """``low`` < ``high`` of a uniform dispersion or an lhs axis, converted to SI."""
+    for k in ("low", "high"):
+        if k not in entry:
+            raise ParameterError(f"{field}.{k}", None, f"is required for {what}")
+    low = finite(f"{field}.low", entry["low"]) * factor
+    high = finite(f"{field}.high", entry["high"]) * factor
+    if not low < high:
+        raise ParameterError(f"{field}.high", entry["high"], "must be > low")
+    return low, high
+
+
 def _parse_dispersions(kind: Kind, raw: Any, nominal: dict[str, float]) -> tuple[Dispersion, ...]:
     table = _table("dispersions", raw)
     out = []
     for name, entry in table.items():
         field = f"dispersions.{name}"
-        info = kind.parameter(name)
-        if info is None:
-            raise ParameterError(
-                field,
-                name,
-                f"unknown parameter of kind {kind.name!r}; known: "
-                + ", ".join(p.name for p in kind.parameters),
-            )
-        entry = _table(field, entry)
+        entry, factor = _param_entry(kind, field, name, entry)
         dist = entry.get("distribution")
         if dist not in _DISTRIBUTIONS:
             raise ParameterError(
                 f"{field}.distribution", dist, "must be one of " + ", ".join(_DISTRIBUTIONS)
             )
-        if "unit" not in entry:
-            raise ParameterError(
-                f"{field}.unit", None, f"is required (the SI unit is {info.unit!r})"
-            )
-        factor = _unit_factor(f"{field}.unit", entry["unit"], info.unit)
         if dist == "normal":
             _no_unknown(field, entry, ("distribution", "mean", "sigma", "unit"))
             if "sigma" not in entry:
@@ -372,15 +390,7 @@ def _parse_dispersions(kind: Kind, raw: Any, nominal: dict[str, float]) -> tuple
             out.append(Dispersion(name, dist, mean, sigma, entry["unit"]))
         else:
             _no_unknown(field, entry, ("distribution", "low", "high", "unit"))
-            for k in ("low", "high"):
-                if k not in entry:
-                    raise ParameterError(
-                        f"{field}.{k}", None, "is required for a uniform dispersion"
-                    )
-            low = finite(f"{field}.low", entry["low"]) * factor
-            high = finite(f"{field}.high", entry["high"]) * factor
-            if not low < high:
-                raise ParameterError(f"{field}.high", entry["high"], "must be > low")
+            low, high = _low_high(field, entry, factor, "a uniform dispersion")
             out.append(Dispersion(name, dist, low, high, entry["unit"]))
     return tuple(out)
 
@@ -395,29 +405,10 @@ def _parse_sweep(kind: Kind, raw: Any) -> Sweep:
     axes = []
     for name, entry in params.items():
         field = f"sweep.parameters.{name}"
-        info = kind.parameter(name)
-        if info is None:
-            raise ParameterError(
-                field,
-                name,
-                f"unknown parameter of kind {kind.name!r}; known: "
-                + ", ".join(p.name for p in kind.parameters),
-            )
-        entry = _table(field, entry)
-        if "unit" not in entry:
-            raise ParameterError(
-                f"{field}.unit", None, f"is required (the SI unit is {info.unit!r})"
-            )
-        factor = _unit_factor(f"{field}.unit", entry["unit"], info.unit)
+        entry, factor = _param_entry(kind, field, name, entry)
         if method == "lhs":
             _no_unknown(field, entry, ("low", "high", "unit"))
-            for k in ("low", "high"):
-                if k not in entry:
-                    raise ParameterError(f"{field}.{k}", None, "is required for an lhs sweep")
-            low = finite(f"{field}.low", entry["low"]) * factor
-            high = finite(f"{field}.high", entry["high"]) * factor
-            if not low < high:
-                raise ParameterError(f"{field}.high", entry["high"], "must be > low")
+            low, high = _low_high(field, entry, factor, "an lhs sweep")
             axes.append(SweepAxis(name, (), low, high, entry["unit"]))
             continue
         _no_unknown(field, entry, ("values", "low", "high", "num", "unit"))
