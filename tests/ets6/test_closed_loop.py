@@ -314,3 +314,52 @@ def test_pacc_outputs_equal_the_model_map_on_the_accelerations() -> None:
     got = tel.frame()[[f"pacc_{i}_m_s2" for i in range(1, 7)]].to_numpy()[k]
     assert np.abs(want).max() > 1e-9  # the paddles do vibrate
     np.testing.assert_allclose(got, want[0], rtol=1e-9, atol=1e-15)
+
+
+class _OneShot:
+    """Commands a fixed body torque on the thrusters in the first cycle only."""
+
+    def __init__(self, torque) -> None:
+        self.torque = np.asarray(torque, dtype=float)
+
+    def initial_state(self, n_runs: int) -> int:
+        return 0
+
+    def step(self, state: int, meas) -> tuple[Commands, int]:
+        tq = self.torque if state == 0 else np.zeros(3)
+        return Commands(thruster_torque_nm=np.tile(tq, (meas.attitude_rad.shape[0], 1))), state + 1
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.02])
+def test_thrust_lag_impulse_matches_the_lag_kernel(lag: float) -> None:
+    from flexctl.actuators.thrusters import ThrusterParams, thrust_lag_impulse, thrust_lag_step
+
+    sc = Scenario(duration_s=0.75, thruster_force_dispersion=0.0, sensor_noise=False,
+                  thruster_lag_s=lag)
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, _OneShot([0.6036, 0.0, 0.0]), Exact())
+    df = tel.frame()
+    counts = df[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()
+    assert counts[0, 0] == 100 and counts[1:].sum() == 0  # 100.6 counts: 100 fired, once
+    w = counts[0, 0] * 1e-3
+    p = ThrusterParams(setup.thrusters.positions, setup.thrusters.directions,
+                       rise_time_s=lag, fall_time_s=lag)
+    f = np.full((1, 6), setup.thrusters.nominal_force)
+    on = np.zeros((1, 6), dtype=bool)
+    on[0, 0] = True
+    imp = thrust_lag_impulse(p, f, np.zeros((1, 6)), on, w)
+    lvl = thrust_lag_step(p, f, np.zeros((1, 6)), on, w)
+    imp = imp + thrust_lag_impulse(p, f, lvl, np.zeros((1, 6), dtype=bool), 0.75 - w)
+    arm = np.cross(setup.thrusters.positions, -setup.thrusters.directions)  # (6, 3)
+    h = df[H_COLS].to_numpy()
+    np.testing.assert_allclose(h[-1] - h[0], imp[0] @ arm, rtol=1e-9, atol=1e-13)
+
+
+def test_different_rise_and_fall_lags_are_rejected() -> None:
+    from flexctl.spacecraft import ets6_description
+
+    desc = ets6_description()
+    assert desc.thrusters is not None
+    thr = dataclasses.replace(desc.thrusters, rise_delay_s=0.01, fall_delay_s=0.02)
+    with pytest.raises(ParameterError, match="thrusters.fall_delay_s"):
+        make_setup(Scenario(duration_s=1.0), dataclasses.replace(desc, thrusters=thr))

@@ -67,6 +67,8 @@ rate_deg_per_day = 360.0
         ("[dispersions]\nthruster_force = 0.7\n", "dispersions.thruster_force"),
         ("[paddle]\nangle = 3.0\n", "paddle.angle"),
         ("[scenario]\nseed = -3\n", "scenario.seed"),
+        ("[actuators]\nthruster_lag_s = -1.0\n", "actuators.thruster_lag_s"),
+        ("[actuators]\nlag = 1.0\n", "actuators.lag"),
     ],
 )
 def test_bad_scenarios_name_the_key(text: str, field: str) -> None:

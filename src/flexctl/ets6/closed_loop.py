@@ -107,7 +107,7 @@ class Ets6Setup:
     def plant_at(self, t_s: float) -> Ets6Plant:
         """The plant at time ``t_s`` (paddle angle gamma(t))."""
         gamma = self.scenario.paddle_angle_rad(t_s)
-        return build_plant(assemble(self.description, gamma), self.thrusters)
+        return build_plant(assemble(self.description, gamma), self.thrusters, self.plant0.lag_s)
 
 
 def make_setup(scenario: Scenario, description: SpacecraftDescription | None = None) -> Ets6Setup:
@@ -131,9 +131,12 @@ def make_setup(scenario: Scenario, description: SpacecraftDescription | None = N
     thr = ThrusterParams(positions=t.positions, directions=t.directions,
                          nominal_force=t.nominal_force, force_dispersion=disp,
                          rise_time_s=t.rise_delay_s, fall_time_s=t.fall_delay_s)
-    if thr.rise_time_s or thr.fall_time_s:
-        raise ParameterError("thrusters.rise_delay_s", thr.rise_time_s,
-                             "thrust lags are not simulated by the closed loop yet (use 0)")
+    lag = thr.rise_time_s if scenario.thruster_lag_s is None else scenario.thruster_lag_s
+    fall = thr.fall_time_s if scenario.thruster_lag_s is None else scenario.thruster_lag_s
+    if fall != lag:
+        raise ParameterError("thrusters.fall_delay_s", fall,
+                             f"must equal rise_delay_s ({lag:g} s): one lag time constant is "
+                             "simulated, not different rise and fall lags")
     period = scenario.control_period_s
     cycle_counts = round(period / (t.pwm.count_ms * 1e-3))
     pwm = PwmParams(count_s=t.pwm.count_ms * 1e-3, min_counts=t.pwm.min_counts,
@@ -161,7 +164,7 @@ def make_setup(scenario: Scenario, description: SpacecraftDescription | None = N
         raise ParameterError("initial.wheel_speed_rpm", list(scenario.initial_wheel_speed_rpm),
                              f"must be within +-{wmax:g} rpm")
     gamma0 = scenario.paddle_angle_rad(0.0)
-    plant0 = build_plant(assemble(d, gamma0), thr)
+    plant0 = build_plant(assemble(d, gamma0), thr, lag)
     return Ets6Setup(scenario, d, thr, pwm, wheels, sens, pf, plant0)
 
 
@@ -245,7 +248,7 @@ class _Loop:
         else:
             self.angle_inc = self.wheel_speed * self.period_s if k else np.zeros((n, 4))
         nd = ep.n_dof
-        z, zd = x[:, :nd], x[:, nd:]
+        z, zd = x[:, :nd], x[:, nd: 2 * nd]
         att, rate = z[:, 3:6], zd[:, 3:6]
         pacc = x @ ep.pacc_from_x + self.u_end @ ep.pacc_from_u
         sens = setup.sensors
@@ -389,7 +392,7 @@ def run_closed_loop(
         tel.inputs = []
     loop = _Loop(setup, controller, seeds, tel)
     nd = setup.plant0.n_dof
-    x0 = np.zeros((len(seeds), 2 * nd))
+    x0 = np.zeros((len(seeds), setup.plant0.plant.n_states))
     x0[:, 3:6] = np.radians(sc.initial_attitude_deg)
     x0[:, nd + 3: nd + 6] = np.radians(sc.initial_rate_deg_s)
     clock = setup.clock

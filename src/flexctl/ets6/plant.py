@@ -5,6 +5,13 @@ States ``x = [z; z']`` (40) with ``z = [x_cg (3); theta (3); eta1 (7); eta2 (7)]
 (column ``k`` is thruster ``k``'s generalised force per newton: force ``-e^k`` and torque
 ``d^k x (-e^k)`` through ``B_ft``, so every firing also pushes the satellite), then the body
 torque [N m] (roll, pitch, yaw) from the wheels' reaction and external disturbances.
+
+Optional thrust lag (``lag_s > 0``): six more states, the thrust levels ``l_k`` [N] with
+``l' = (f_k u_k - l) / lag_s`` (the components' first-order lag with equal rise and fall time
+constants), and the structure is driven by ``l`` instead of the commanded thrust. With one time
+constant the plant stays linear time-invariant, so the exact propagation and the pulse
+superposition apply unchanged. (Different rise and fall constants switch the dynamics at every
+edge and are not simulated.)
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from flexctl._validate import nonnegative
 from flexctl.actuators.thrusters import ThrusterParams, unit_force_matrix, unit_torque_matrix
 from flexctl.sensors.pacc import pacc_output_matrix
 from flexctl.sim.plant import LinearPlant
@@ -40,7 +48,10 @@ class Ets6Plant:
     momentum_rows : ndarray, shape (3, n_dof)
         Angular momentum of body and paddles ``h = momentum_rows @ z'`` [N m s] (rows of M).
     n_dof : int
-        Number of generalised coordinates (20).
+        Number of generalised coordinates (20); ``x[:, :n_dof]`` is z, ``x[:, n_dof:2 n_dof]``
+        is z', and with a lag ``x[:, 2 n_dof:]`` the six thrust levels [N].
+    lag_s : float
+        Thrust lag time constant [s] (0: ideal edges, no lag states).
     pacc_from_x, pacc_from_u : ndarray, shapes (2 n_dof, 6) and (9, 6)
         The PACC outputs as ``x @ pacc_from_x + u @ pacc_from_u`` (``pacc @ z''`` folded with
         ``z'' = A[n:] x + B[n:] u``), precomputed for the per-cycle sampling.
@@ -53,23 +64,43 @@ class Ets6Plant:
     n_dof: int
     pacc_from_x: NDArray[np.float64]
     pacc_from_u: NDArray[np.float64]
+    lag_s: float = 0.0
 
     def accelerations(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``z''`` (N, n_dof) for states (N, 2 n_dof) and inputs (N, 9)."""
+        """``z''`` (N, n_dof) for states (N, n_states) and inputs (N, 9)."""
         n = self.n_dof
         A, B = self.plant.A, self.plant.B
-        return np.asarray(x @ A[n:].T + u @ B[n:].T)
+        return np.asarray(x @ A[n: 2 * n].T + u @ B[n: 2 * n].T)
 
 
-def build_plant(model: HybridModel, thrusters: ThrusterParams) -> Ets6Plant:
-    """Assemble the simulation plant from a hybrid model and the thruster geometry."""
+def build_plant(model: HybridModel, thrusters: ThrusterParams, lag_s: float = 0.0) -> Ets6Plant:
+    """Assemble the simulation plant from a hybrid model and the thruster geometry.
+
+    Parameters
+    ----------
+    model : HybridModel
+    thrusters : ThrusterParams
+    lag_s : float
+        Thrust lag time constant [s], >= 0 (0 = ideal on/off edges).
+    """
+    lag = nonnegative("thrusters.lag_s", lag_s)
     w = np.zeros((6, N_INPUTS))
     w[:3, THRUST_COLS] = unit_force_matrix(thrusters)
     w[3:, THRUST_COLS] = unit_torque_matrix(thrusters)
     w[3:, TORQUE_COLS] = np.eye(3)
     plant = LinearPlant.second_order(model.M, model.D, model.K, model.B_ft @ w)
+    if lag > 0.0:
+        ns = plant.n_states
+        A = np.zeros((ns + 6, ns + 6))
+        A[:ns, :ns] = plant.A
+        A[:ns, ns:] = plant.B[:, THRUST_COLS]
+        A[ns:, ns:] = -np.eye(6) / lag
+        B = np.zeros((ns + 6, N_INPUTS))
+        B[:ns, TORQUE_COLS] = plant.B[:, TORQUE_COLS]
+        B[ns:, THRUST_COLS] = np.eye(6) / lag
+        plant = LinearPlant(A, B)
     n = model.n_dof
     pacc = pacc_output_matrix(model)
     return Ets6Plant(model, plant, pacc, np.array(model.M[3:6, :]), n,
-                     np.ascontiguousarray((pacc @ plant.A[n:]).T),
-                     np.ascontiguousarray((pacc @ plant.B[n:]).T))
+                     np.ascontiguousarray((pacc @ plant.A[n: 2 * n]).T),
+                     np.ascontiguousarray((pacc @ plant.B[n: 2 * n]).T), lag)

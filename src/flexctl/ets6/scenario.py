@@ -44,6 +44,9 @@ TOML layout (every key optional; unknown keys are errors naming the key)::
     impulse_nms = [0.5, 0.0, 0.0]
     duration_s = 0.01
 
+    [actuators]
+    thruster_lag_s = 0.0           # thrust lag time constant (default: the model's rise delay)
+
     [dispersions]
     thruster_force = 0.10          # relative 1-sigma (default: the model's value)
     sensor_noise = true            # Earth sensor / RIGA noise on (quantisation always on)
@@ -240,6 +243,8 @@ class Scenario:
     disturbances : tuple of Disturbance
     thruster_force_dispersion : float or None
         Relative 1-sigma thrust dispersion; None = the model's value.
+    thruster_lag_s : float or None
+        First-order thrust lag time constant [s] (rise = fall); None = the model's value.
     sensor_noise : bool
         Earth-sensor and RIGA noise on.
     paddle_angle_deg : float
@@ -263,6 +268,7 @@ class Scenario:
     initial_wheel_speed_rpm: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     disturbances: tuple[Disturbance, ...] = ()
     thruster_force_dispersion: float | None = None
+    thruster_lag_s: float | None = None
     sensor_noise: bool = True
     paddle_angle_deg: float = 180.0
     paddle_rate_deg_per_day: float = 0.0
@@ -298,6 +304,8 @@ class Scenario:
             disp = v.nonnegative("dispersions.thruster_force", self.thruster_force_dispersion)
             if disp >= 0.5:
                 raise ParameterError("dispersions.thruster_force", disp, "must be < 0.5")
+        if self.thruster_lag_s is not None:
+            v.nonnegative("actuators.thruster_lag_s", self.thruster_lag_s)
         for name in ("sensor_noise", "pitch_orbit_reference"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be true or false")
@@ -318,7 +326,7 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
 
-_TOP = ("scenario", "commands", "initial", "disturbances", "dispersions", "paddle",
+_TOP = ("scenario", "commands", "initial", "disturbances", "actuators", "dispersions", "paddle",
         "pitch_reference")
 
 
@@ -405,6 +413,11 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | None = None) -> Sce
             raise ParameterError(exc.field.replace("disturbances", f"disturbances[{j}]"),
                                  exc.value, exc.rule) from None
     kw["disturbances"] = tuple(dists)
+
+    ac = _table(data, "actuators")
+    _unknown(ac, "actuators.", ("thruster_lag_s",))
+    if "thruster_lag_s" in ac:
+        kw["thruster_lag_s"] = v.finite("actuators.thruster_lag_s", ac["thruster_lag_s"])
 
     dp = _table(data, "dispersions")
     _unknown(dp, "dispersions.", ("thruster_force", "sensor_noise"))

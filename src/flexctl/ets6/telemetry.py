@@ -72,11 +72,12 @@ class Telemetry:
     columns: list[str]
     inputs: list[InputProfile] | None = None
     fine: NDArray[np.float64] | None = None
+    n_dof: int = 20
 
     def record_fine(self, j: int, t_s: float, x: NDArray[np.float64]) -> None:
         """Store dynamics-rate sample ``j`` (attitude and rates of states ``x``, (N, 2 n))."""
         assert self.fine is not None
-        nd = x.shape[1] // 2
+        nd = self.n_dof
         row = self.fine[j]
         row[:, 0] = t_s
         row[:, 1:4] = np.degrees(x[:, 3:6])
@@ -100,7 +101,7 @@ class Telemetry:
         cols = _columns(dof_names)
         data = np.zeros((rows, runs, len(cols)))
         data[:, :, 0] = np.arange(rows)[:, None] * dt
-        return cls(data, cols)
+        return cls(data, cols, n_dof=n_dof)
 
     @property
     def n_runs(self) -> int:
@@ -114,7 +115,7 @@ class Telemetry:
                pitch_sensor: NDArray[np.float64], riga: NDArray[np.float64],
                pacc: NDArray[np.float64], momentum: NDArray[np.float64]) -> None:
         """Store row ``k`` (all arrays have the run axis first; angles in rad, SI)."""
-        nd = x.shape[1] // 2
+        nd = self.n_dof
         n = x.shape[0]
         deg = 180.0 / np.pi
         self.data[k, :, 1:] = np.concatenate([
