@@ -275,19 +275,23 @@ class ExactPropagator(_LinearSegmentPropagator):
         """``Gamma(lengths[..., p])[:, cols[p]]``, shape ``lengths.shape + (n,)``."""
         idx = np.rint(lengths / self.grid).astype(np.int64)
         on = (idx * self.grid == lengths) & (idx >= 0)
-        top = int(idx[on].max()) + 1 if on.any() else 0
+        all_on = bool(on.all())
+        if all_on:
+            top = int(idx.max()) + 1
+        else:
+            top = int(idx[on].max()) + 1 if on.any() else 0
         if top > self._filled.shape[0]:
             grow = top - self._filled.shape[0]
             n, m = self.lin.n_states, self.lin.n_inputs
             self._dense = np.concatenate([self._dense, np.zeros((grow, m, n))])
             self._filled = np.concatenate([self._filled, np.zeros(grow, dtype=bool)])
-        safe = np.where(on, idx, 0)
+        safe = idx if all_on else np.where(on, idx, 0)
         if not self._filled[safe].all():
             for j in np.unique(safe[~self._filled[safe]]):
                 self._dense[j] = self.phi_gamma(float(j) * self.grid)[1].T
                 self._filled[j] = True
-        out = self._dense[safe, np.broadcast_to(cols, lengths.shape)]
-        if not on.all():
+        out = self._dense[safe, cols]  # cols broadcasts along the last axis
+        if not all_on:
             for pos in zip(*np.nonzero(~on), strict=True):
                 c = int(cols[pos[-1]])
                 out[pos] = self.phi_gamma(float(lengths[pos]))[1][:, c]
@@ -315,12 +319,8 @@ class ExactPropagator(_LinearSegmentPropagator):
                 c = int(profile.cols[p])
                 acc += amp * (self.phi_gamma(T - s)[1][:, c] - self.phi_gamma(T - e)[1][:, c])
             return out + acc
-        live = np.any((profile.start != profile.stop) & (profile.amp != 0.0), axis=0)
-        if not live.any():
-            return out
-        cols = profile.cols[live]
-        amp = profile.amp[:, live]
-        start, stop = profile.start[:, live], profile.stop[:, live]
+        # zero-width pulses contribute Gamma(T - s) - Gamma(T - s) = 0: no need to drop them
+        cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
         if not start.any():  # every pulse starts with the period (PWM): Gamma(T) is shared
             out = out + amp @ Gam[:, cols].T
             return out - np.einsum("np,npk->nk", amp, self.gamma_columns(T - stop, cols))
