@@ -7,6 +7,8 @@ import dataclasses
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from flexctl.balloon import Compensator
 from flexctl.designer.plant import LoopSpec
@@ -156,3 +158,33 @@ def test_set_compensator_and_parse_complex() -> None:
     assert parse_complex("x", " -1 + 2i ") == complex(-1, 2)
     with pytest.raises(ParameterError, match="x"):
         parse_complex("x", "__import__('os')")
+
+
+_numbers = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from(["", "abc", "1e400", "-0", "0", "nan", "1e-320", "3", "-2+1j", "1j"]),
+)
+_edits = st.one_of(
+    st.builds(SetGain, _numbers),
+    st.builds(AddRoot, st.sampled_from(["zero", "pole"]),
+              st.complex_numbers(max_magnitude=1e3, allow_nan=False) | _numbers),
+    st.builds(MoveRoot, st.sampled_from(["zero", "pole"]), st.integers(-1, 3),
+              st.complex_numbers(max_magnitude=1e3, allow_nan=False)),
+    st.builds(RemoveRoot, st.sampled_from(["zero", "pole"]), st.integers(-1, 3)),
+    st.builds(PickLocus, st.complex_numbers(max_magnitude=50, allow_nan=False)),
+    st.builds(SetRequirements, _numbers, _numbers, _numbers),
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(_edits, min_size=1, max_size=6))
+def test_random_edit_sequences_never_break_the_views(edits: list) -> None:  # type: ignore[type-arg]
+    from flexctl.designer.views import compute_views
+
+    s = _state()
+    for e in edits:
+        s = update(s, e)
+        assert s.error is None or "\n" not in s.error
+        v = compute_views(s, overlay=False)
+        assert np.all(np.isfinite(v.step)) or not v.stable
+        assert np.all(np.isfinite(v.closed_loop_poles))

@@ -20,6 +20,7 @@ __all__ = [
     "LocusLines",
     "LocusPick",
     "locus",
+    "gain_scale",
     "overlay_locus",
     "pick",
     "closed_loop_poles",
@@ -110,6 +111,11 @@ def overlay_locus(num: Poly, den: Poly) -> LocusLines:
     return _lines(_overlay_data(num, den))
 
 
+def gain_scale(num: Poly, den: Poly) -> float:
+    """The loop's characteristic gain ``1/|L(j w_c)|`` (``RootLocusData.gain_scale``)."""
+    return float(_locus_data(num, den).gain_scale)
+
+
 def locus(num: Poly, den: Poly) -> LocusLines:
     """Root locus of ``num/den`` for ``K >= 0``."""
     return _lines(_locus_data(num, den))
@@ -161,11 +167,17 @@ def step(num_cl: Poly, den_cl: Poly, t: NDArray[np.float64]) -> NDArray[np.float
 def loop_frequency(
     num: Poly, den: Poly, w: NDArray[np.float64]
 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """Output/input ``L/(1+L)`` and error/input ``1/(1+L)`` of the loop ``num/den`` at ``w``."""
-    from flexctl.lti.frequency import loop_responses
+    """Output/input ``N/(D+N)`` and error/input ``D/(D+N)`` of the loop ``L = num/den`` at ``w``.
 
-    resp = loop_responses(_sys(num, den), w)
-    return resp.output.response, resp.error.response
+    Evaluated as closed-loop transfer functions (not from ``L(jw)``), so that they stay finite
+    at open-loop poles on the imaginary axis.
+    """
+    from flexctl.lti.frequency import frequency_response
+
+    cl_den = tuple(float(x) for x in np.polyadd(np.asarray(den), np.asarray(num)))
+    out = frequency_response(_sys(num, cl_den), w).response
+    err = frequency_response(_sys(den, cl_den), w).response
+    return out, err
 
 
 def margins(num: Poly, den: Poly) -> Any:

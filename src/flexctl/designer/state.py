@@ -365,7 +365,7 @@ def _with_roots(state: DesignState, kind: str, roots: tuple[complex, ...]) -> De
         new = dataclasses.replace(state, zeros=roots)
     else:
         new = dataclasses.replace(state, poles=roots)
-    open_loop(new)  # raises if the loop becomes improper
+    _check_gain(new, new.gain, new.gain)  # raises if the loop becomes improper, too
     return new
 
 
@@ -375,17 +375,47 @@ def _index(kind: str, roots: tuple[complex, ...], index: int) -> int:
     return index
 
 
-def _set_gain(state: DesignState, edit: SetGain) -> DesignState:
-    k = parse_number("gain", edit.value)
+#: Loop gains allowed: 1/GAIN_RANGE .. GAIN_RANGE times the loop's characteristic gain
+#: (``RootLocusData.gain_scale``).
+GAIN_RANGE = 1e12
+#: Compensator roots must satisfy ``ROOT_RANGE[0] <= |s| / plant scale <= ROOT_RANGE[1]`` (or
+#: ``s = 0``); the plant scale is the largest plant pole or zero modulus (1 rad/s if none).
+ROOT_RANGE = (1e-9, 1e6)
+
+
+def _check_gain(state: DesignState, k: float, value: Any) -> float:
     if not k > 0.0:
-        raise ParameterError("gain", edit.value, "must be > 0")
+        raise ParameterError("gain", value, "must be > 0")
+    num, den = open_loop(state)
+    scale = _analysis.gain_scale(num, den)
+    lo, hi = scale / GAIN_RANGE, scale * GAIN_RANGE
+    if not lo <= k <= hi:
+        raise ParameterError(
+            "gain", value, f"must be in [{lo:.3g}, {hi:.3g}] (1e-12..1e12 x the loop's scale)"
+        )
+    return k
+
+
+def _set_gain(state: DesignState, edit: SetGain) -> DesignState:
+    k = _check_gain(state, parse_number("gain", edit.value), edit.value)
     return dataclasses.replace(state, gain=k, pick=None)
+
+
+def _check_root(state: DesignState, field_name: str, s: complex) -> complex:
+    plant = build_plant(state.loop)
+    mags = [abs(r) for poly in (plant.num, plant.den) if len(poly) > 1 for r in np.roots(poly)]
+    scale = max([m for m in mags if m > 0.0], default=1.0)
+    lo, hi = ROOT_RANGE[0] * scale, ROOT_RANGE[1] * scale
+    if s != 0 and not lo <= abs(s) <= hi:
+        raise ParameterError(field_name, s, f"|s| must be 0 or in [{lo:.3g}, {hi:.3g}] rad/s")
+    return s
 
 
 def _move(state: DesignState, edit: MoveRoot) -> DesignState:
     roots = _roots(state, edit.kind)
     i = _index(edit.kind, roots, edit.index)
-    s = parse_complex(f"compensator.{edit.kind}s[{i}]", edit.s)
+    s = _check_root(state, f"compensator.{edit.kind}s[{i}]",
+                    parse_complex(f"compensator.{edit.kind}s[{i}]", edit.s))
     if roots[i].imag == 0.0:
         new = complex(s.real, 0.0)
     else:
@@ -399,7 +429,8 @@ def _move(state: DesignState, edit: MoveRoot) -> DesignState:
 
 def _add(state: DesignState, edit: AddRoot) -> DesignState:
     roots = _roots(state, edit.kind)
-    s = parse_complex(f"compensator.new_{edit.kind}", edit.s)
+    field_name = f"compensator.new_{edit.kind}"
+    s = _check_root(state, field_name, parse_complex(field_name, edit.s))
     return _with_roots(state, edit.kind, roots + (_normalise_root(s),))
 
 
@@ -439,7 +470,9 @@ def _set_param(state: DesignState, edit: SetPlantParam) -> DesignState:
         raise ParameterError("plant", edit.name, "is not a parameter of this loop")
     loop = state.loop.with_param(edit.name, value)
     build_plant(loop)  # validates (e.g. the balloon dataclass refuses I_T <= 0)
-    return dataclasses.replace(state, loop=loop, pick=None)
+    new = dataclasses.replace(state, loop=loop, pick=None)
+    _check_gain(new, new.gain, new.gain)
+    return new
 
 
 def _set_loop(state: DesignState, edit: SetLoop) -> DesignState:
@@ -500,10 +533,16 @@ def _pick(state: DesignState, edit: PickLocus) -> DesignState:
 
 
 def _set_compensator(state: DesignState, edit: SetCompensator) -> DesignState:
-    zeros = tuple(_normalise_root(parse_complex("compensator.zeros", z)) for z in edit.zeros)
-    poles = tuple(_normalise_root(parse_complex("compensator.poles", p)) for p in edit.poles)
+    zeros = tuple(
+        _normalise_root(_check_root(state, "compensator.zeros", parse_complex("c", z)))
+        for z in edit.zeros
+    )
+    poles = tuple(
+        _normalise_root(_check_root(state, "compensator.poles", parse_complex("c", p)))
+        for p in edit.poles
+    )
     new = dataclasses.replace(state, zeros=zeros, poles=poles, pick=None)
-    open_loop(new)
+    _check_gain(new, new.gain, new.gain)
     if edit.gain is not None:
         new = _set_gain(new, SetGain(edit.gain))
     return new

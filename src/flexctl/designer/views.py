@@ -137,7 +137,7 @@ def step_horizon(poles: NDArray[np.complex128]) -> float:
         t = 8.0 / grow if grow > 0 else 60.0 * 2 * math.pi / float(np.min(nonzero))
     else:
         t = 6.0 / float(np.min(sigma))
-    t = min(t, 60.0 * 2 * math.pi / float(np.min(nonzero)))
+    t = min(t, 60.0 * 2 * math.pi / float(np.min(nonzero)), 1e4 * t_fast)
     return float(max(t, t_fast))
 
 
