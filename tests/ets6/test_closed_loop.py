@@ -363,3 +363,16 @@ def test_different_rise_and_fall_lags_are_rejected() -> None:
     thr = dataclasses.replace(desc.thrusters, rise_delay_s=0.01, fall_delay_s=0.02)
     with pytest.raises(ParameterError, match="thrusters.fall_delay_s"):
         make_setup(Scenario(duration_s=1.0), dataclasses.replace(desc, thrusters=thr))
+
+
+def test_float32_telemetry_storage() -> None:
+    sc = Scenario(duration_s=10.0)
+    setup = make_setup(sc)
+    ctl = make_controller("pd", setup)
+    a = run_closed_loop(setup, ctl, Exact(), seeds=[1, 2], telemetry_dtype=np.float32)
+    b = run_closed_loop(setup, ctl, Exact(), seeds=[1, 2])
+    assert a.data.dtype == np.float32 and a.data.nbytes * 2 == b.data.nbytes
+    np.testing.assert_allclose(a.frame(1)["roll_deg"], b.frame(1)["roll_deg"], rtol=1e-6,
+                               atol=1e-9)
+    with pytest.raises(ParameterError, match="telemetry_dtype"):
+        run_closed_loop(setup, ctl, Exact(), telemetry_dtype=np.int32)

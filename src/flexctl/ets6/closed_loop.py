@@ -362,6 +362,7 @@ def run_closed_loop(
     progress: Callable[[int, int], None] | None = None,
     capture_inputs: bool = False,
     dynamics_log: bool = False,
+    telemetry_dtype: Any = np.float64,
 ) -> Telemetry:
     """Run the scenario in closed loop and return its telemetry.
 
@@ -381,13 +382,17 @@ def run_closed_loop(
     dynamics_log : bool
         Also log attitude and rates at the dynamics step (``Telemetry.fine``; 2 ms: 1.25 M rows
         for 2500 s, 70 MB per run). The period is then propagated step by step.
+    telemetry_dtype : numpy dtype
+        Storage of the control-rate telemetry: float64 (default; 4.6 MB per 2500 s run) or
+        float32 (half, for large batches). The simulation itself is always double precision.
     """
     sc = setup.scenario
     seeds = [sc.seed] if seeds is None else [int(s) for s in seeds]
     if not seeds:
         raise ParameterError("seeds", seeds, "must not be empty")
     tel = Telemetry.allocate(sc.n_cycles + 1, len(seeds), setup.plant0.n_dof,
-                             sc.control_period_s, list(setup.plant0.model.dof_names))
+                             sc.control_period_s, list(setup.plant0.model.dof_names),
+                             dtype=telemetry_dtype)
     if capture_inputs:
         tel.inputs = []
     loop = _Loop(setup, controller, seeds, tel)

@@ -94,12 +94,15 @@ class Telemetry:
 
     @classmethod
     def allocate(cls, rows: int, runs: int, n_dof: int, dt: float,
-                 dof_names: list[str]) -> Telemetry:
-        """Empty telemetry for ``rows`` samples of ``runs`` runs."""
+                 dof_names: list[str], dtype: Any = np.float64) -> Telemetry:
+        """Empty telemetry for ``rows`` samples of ``runs`` runs (``dtype`` float64 or float32:
+        float32 halves the memory of large batches, 7 significant digits)."""
         if len(dof_names) != n_dof:
             raise ParameterError("dof_names", len(dof_names), f"must have {n_dof} entries")
+        if np.dtype(dtype) not in (np.dtype(np.float32), np.dtype(np.float64)):
+            raise ParameterError("telemetry_dtype", str(dtype), "must be float32 or float64")
         cols = _columns(dof_names)
-        data = np.zeros((rows, runs, len(cols)))
+        data = np.zeros((rows, runs, len(cols)), dtype=dtype)
         data[:, :, 0] = np.arange(rows)[:, None] * dt
         return cls(data, cols, n_dof=n_dof)
 
@@ -129,7 +132,7 @@ class Telemetry:
         """The telemetry of one run as a DataFrame (counts and pulses as integers)."""
         if not 0 <= run < self.n_runs:
             raise ParameterError("run", run, f"must be in [0, {self.n_runs})")
-        df = pd.DataFrame(self.data[:, run, :], columns=self.columns)
+        df = pd.DataFrame(self.data[:, run, :].astype(np.float64), columns=self.columns)
         ints = [c for c in self.columns if c.startswith(("thruster_counts_", "tacho_pulses_"))]
         df[ints] = df[ints].round().astype(np.int64)
         return df
