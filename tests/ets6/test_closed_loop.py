@@ -376,3 +376,14 @@ def test_float32_telemetry_storage() -> None:
                                atol=1e-9)
     with pytest.raises(ParameterError, match="telemetry_dtype"):
         run_closed_loop(setup, ctl, Exact(), telemetry_dtype=np.int32)
+
+
+def test_step_disturbance_momentum_grows_linearly() -> None:
+    tq = np.array([0.002, -0.001, 0.0005])
+    sc = Scenario(duration_s=20.0, sensor_noise=False,
+                  disturbances=(Disturbance("step", 5.1234, torque_nm=tuple(tq)),))
+    df = run_closed_loop(make_setup(sc), _Idle(), Exact()).frame()
+    h = df[H_COLS].to_numpy()
+    t = df["t_s"].to_numpy()
+    want = np.outer(np.clip(t - 5.1234, 0.0, None), tq)
+    np.testing.assert_allclose(h - h[0], want, rtol=1e-10, atol=1e-14)
