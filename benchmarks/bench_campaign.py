@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 
 from flexctl.campaign.execution import run_campaign, run_serial
-from flexctl.campaign.kinds import KINDS
 from flexctl.campaign.sampling import plan_runs, run_seed
 from flexctl.campaign.spec import CampaignSpec, parse_spec_text
 
@@ -85,6 +84,37 @@ plan = plan_runs(spec, run_ids=[i])
 out = spec.kind_entry.run_one(run_seed(spec.seed, i), plan.config(i))
 print(out.metrics)
 """
+
+
+ONE_CHUNK = """\
+import resource, sys, time
+from flexctl.campaign.spec import parse_spec_text
+from flexctl.campaign.sampling import plan_runs, run_seed
+spec = parse_spec_text(open(sys.argv[1]).read())
+n = int(sys.argv[2])
+plan = plan_runs(spec, run_ids=range(n))
+t0 = time.perf_counter()
+spec.kind_entry.run_chunk(list(range(n)), [run_seed(spec.seed, i) for i in range(n)],
+                          [plan.config(i) for i in range(n)])
+print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def _chunk_in_fresh_process(text: str, n: int) -> tuple[float, float]:
+    """Time [s] and peak resident memory [MiB] of one chunk of ``n`` runs in a fresh process."""
+    with tempfile.TemporaryDirectory() as d:
+        spec_path = Path(d) / "spec.toml"
+        spec_path.write_text(text)
+        script = Path(d) / "chunk.py"
+        script.write_text(ONE_CHUNK)
+        res = subprocess.run(
+            [sys.executable, str(script), str(spec_path), str(n)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+    t, rss = res.stdout.split()
+    return float(t), float(rss)
 
 
 def _embedded(spec: CampaignSpec, text: str, workers: int) -> float:
@@ -174,15 +204,7 @@ def bench_ets6(
 ) -> None:
     text = ETS6.format(runs=n, chunk=chunk, mode=mode, duration=duration)
     spec = parse_spec_text(text)
-    kind = KINDS["ets6"]
-    plan = plan_runs(spec, run_ids=range(chunk))
-    t0 = time.perf_counter()
-    kind.run_chunk(
-        list(range(chunk)),
-        [run_seed(spec.seed, i) for i in range(chunk)],
-        [plan.config(i) for i in range(chunk)],
-    )
-    tb = time.perf_counter() - t0
+    tb, rss = _chunk_in_fresh_process(text, chunk)
     t2 = _embedded(spec, text, 2)
     t1 = _embedded(spec, text, 1) if one_worker else float("nan")
     ts = _serial(spec, n_single)
@@ -193,11 +215,13 @@ def bench_ets6(
         [
             ("embedded LocalCluster, 2 workers", n, t2),
             ("embedded LocalCluster, 1 worker", n, t1),
-            (f"one batch of {chunk} in this process", chunk, tb),
+            (f"one batch of {chunk}, one process", chunk, tb),
             ("loop of single runs, this process", n_single, ts),
             ("one process per run (Basilisk-style)", n_proc, tp),
         ],
     )
+    print(f"peak resident memory of the process running one chunk of {chunk}: {rss:.0f} MiB")
+    print(f"cluster start-up + shutdown alone: {_startup(2):.2f} s (2 workers)")
     print(
         f"scaling 1 -> 2 workers: {t1 / t2:.2f}x; {n} runs on 2 workers: {t2:.1f} s "
         f"(issue target for 1000 LQG runs: <= 60 s)"
@@ -219,7 +243,8 @@ def main() -> None:
     ap.add_argument("--ets6-proc-runs", type=int, default=2)
     args = ap.parse_args()
     print(f"bench_campaign: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
-    bench_balloon(args.balloon_runs, args.balloon_proc_runs)
+    if not args.skip_balloon:
+        bench_balloon(args.balloon_runs, args.balloon_proc_runs)
     if not args.skip_ets6:
         bench_ets6(
             args.ets6_runs,
@@ -228,6 +253,7 @@ def main() -> None:
             args.ets6_single_runs,
             args.ets6_proc_runs,
             args.chunk,
+            not args.skip_one_worker,
         )
 
 
