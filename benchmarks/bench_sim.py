@@ -11,6 +11,9 @@ Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
 3. Baselines on the same 40-state plant with a 4 Hz sampled PD and no actuator logic: our exact
    engine, a ``solve_ivp`` loop (one call per 0.25 s cycle), and ``control.input_output_response``
    (one call per cycle, the state carried over); with their attitude differences from ours.
+   Then the full closed loop (all logic) with only the propagator swapped: ``Exact`` against
+   ``solve_ivp`` and ``control.input_output_response`` on each piece between the input edges
+   (250 s: the baselines take minutes for 2500 s).
 4. Telemetry memory for 2500 s at 4 Hz.
 
 BLAS is pinned to one thread (before NumPy loads) for ours and the baselines alike: every matrix
@@ -33,7 +36,34 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
-from flexctl.sim import Exact, InputProfile, RKGill, simulate
+from flexctl.sim import Adaptive, Exact, InputProfile, Propagator, RKGill, simulate
+
+
+class _IoResponse:
+    """Baseline integrator strategy: ``control.input_output_response`` on each piece between the
+    input edges (plugs into the same closed loop as ours)."""
+
+    def prepare(self, plant, clock):
+        return _IoResponseProp(plant, clock)
+
+
+class _IoResponseProp(Propagator):
+    def __init__(self, plant, clock) -> None:
+        self.plant, self.clock = plant, clock
+        A, B = plant.A, plant.B
+        self.sys = control.nlsys(lambda t, x, u, params: A @ x + B @ u, None,
+                                 inputs=B.shape[1], outputs=A.shape[0], states=A.shape[0])
+
+    def propagate(self, x, profile, t0_ticks):
+        e = profile.edges()
+        for a, b in zip(e[:-1], e[1:], strict=True):
+            u = profile.value_at(float(a))[0]
+            T = np.array([0.0, (b - a) * self.clock.tick_s])
+            r = control.input_output_response(
+                self.sys, T, np.tile(u[:, None], (1, 2)), X0=x[0],
+                solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-12})
+            x = r.states[:, -1][None, :]
+        return x
 
 
 def _best(fn, repeat: int) -> tuple[float, object]:
@@ -83,6 +113,26 @@ def closed_loop_section(duration: float, repeat: int) -> None:
                                                   RKGill(0.002, stepwise=True)), 1)
     print(f"{'rk-gill 2 ms stepwise (' + format(short, 'g') + ' s run)':42s} {wall:10.3f} "
           f"{short / wall:12.0f} {cpu:9.3f} {short / cpu:18.0f}")
+
+
+def full_logic_baselines(duration: float) -> None:
+    """The same closed loop (all actuator and sensor logic), only the propagator swapped."""
+    sc = Scenario(duration_s=duration)
+    setup = make_setup(sc)
+    pd = make_controller("pd", setup)
+    cols = ["roll_deg", "pitch_deg", "yaw_deg"]
+    print(f"\n== same closed loop, all logic, {duration:g} s: propagator swapped ==")
+    print(f"{'propagator':44s} {'wall [s]':>9s} {'x real time':>12s} {'ours faster':>12s} "
+          f"{'max |d att| [deg]':>18s}")
+    w0, ref = _best(lambda: run_closed_loop(setup, pd, Exact()), 2)
+    ref_att = ref.frame()[cols].to_numpy()
+    print(f"{'flexctl Exact':44s} {w0:9.3f} {duration / w0:12.0f} {1.0:12.1f} {0.0:18.1e}")
+    for name, integ in (("solve_ivp DOP853 between edges (Adaptive)",
+                         Adaptive(rtol=1e-8, atol=1e-12)),
+                        ("control.input_output_response between edges", _IoResponse())):
+        w, tel = _best(lambda integ=integ: run_closed_loop(setup, pd, integ), 1)
+        d = float(np.max(np.abs(tel.frame()[cols].to_numpy() - ref_att)))
+        print(f"{name:44s} {w:9.3f} {duration / w:12.0f} {w / w0:12.1f} {d:18.1e}")
 
 
 def batch_section(duration: float, n_runs: int) -> None:
@@ -185,6 +235,7 @@ def main() -> None:
     closed_loop_section(dur, repeat=1 if args.quick else 2)
     batch_section(dur, 20 if args.quick else 100)
     baseline_section(250.0 if args.quick else 2500.0)
+    full_logic_baselines(25.0 if args.quick else 250.0)
     memory_section()
 
 
