@@ -24,7 +24,10 @@ def _meas(rng, n=2):
 
 
 def test_step_is_the_state_space_update_and_float32_close():
+    import dataclasses
+
     ctl, _ = lqg.design(ets6_description(), analyse=False)
+    ctl = dataclasses.replace(ctl, reference_tau_s=0.0)
     rng = np.random.default_rng(0)
     c64 = StateSpaceController(ctl)
     c32 = StateSpaceController(ctl, np.float32)
@@ -60,10 +63,12 @@ def short_runs():
 
 
 @pytest.mark.parametrize("mode", ["lqg", "freqshape"])
-def test_thruster_modes_roll_yaw_settle_within_120_s(short_runs, mode):
+def test_thruster_modes_step_requirement_in_the_nonlinear_run(short_runs, mode):
     req = Requirements()
-    for ax in ("roll", "yaw"):
-        assert short_runs[mode][ax]["settling_time_s"] < req.settle_time_thrusters_s
+    for ax in ("roll", "pitch", "yaw"):
+        m = short_runs[mode][ax]
+        assert m["settling_time_s"] < req.settle_time_thrusters_s
+        assert m["overshoot_pct"] <= req.max_overshoot_pct
 
 
 def test_wheel_mode_settles_within_200_s_without_overshoot(short_runs):
@@ -73,16 +78,29 @@ def test_wheel_mode_settles_within_200_s_without_overshoot(short_runs):
         assert m["overshoot_pct"] <= Requirements().max_overshoot_pct
 
 
-@pytest.mark.xfail(strict=True, reason="thruster modes: roll overshoot 38-45 % "
-                   "in the nonlinear runs (see docs/control.md)")
-def test_thruster_modes_overshoot_within_30_pct(short_runs):
-    for mode in ("lqg", "freqshape"):
-        for ax in ("roll", "pitch", "yaw"):
-            assert short_runs[mode][ax]["overshoot_pct"] <= 30.0
-
-
-def test_freqshape_slower_than_lqg_on_roll_and_yaw(short_runs):
-    """The source's finding: frequency shaping (no rate feedback) is slightly worse than LQG."""
+def test_freqshape_overshoots_more_than_lqg_on_roll_and_yaw(short_runs):
+    """The source's finding in the nonlinear runs: frequency shaping slightly worse."""
     for ax in ("roll", "yaw"):
-        assert short_runs["freqshape"][ax]["settling_time_s"] > short_runs["lqg"][ax][
-            "settling_time_s"]
+        assert short_runs["freqshape"][ax]["overshoot_pct"] > short_runs["lqg"][ax][
+            "overshoot_pct"]
+
+
+def test_prefilter_state_and_unit_dc_gain():
+    ctl, _ = lqg.design(ets6_description(), analyse=False)
+    c = StateSpaceController(ctl)
+    assert c.initial_state(1).shape == (1, ctl.n_states + 6)
+    from flexctl.control.loop import reference_filter
+
+    fa, fb, fc = reference_filter(20.0, 0.25)
+    dc = fc @ np.linalg.solve(np.eye(2) - fa, fb)
+    assert dc[0, 0] == pytest.approx(1.0, rel=1e-12)
+    # the runtime prefilter = the filter run on the command: after a long constant command the
+    # controller sees zero error at zero attitude error
+    rng = np.random.default_rng(5)
+    m = _meas(rng, 1)
+    x = c.initial_state(1)
+    xr = np.zeros(2)
+    for _ in range(5):
+        _, x = c.step(x, m)
+        xr = fa @ xr + fb[:, 0] * m.command_rad[0, 0]
+    np.testing.assert_allclose(x[0, ctl.n_states:ctl.n_states + 2], xr, rtol=1e-12)

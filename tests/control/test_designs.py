@@ -36,6 +36,9 @@ def test_lq_gain_solves_the_discrete_riccati_equation(desc):
     q = np.zeros_like(aa)
     q[:n, :n] = (dm.C[:3].T @ dm.C[:3] / th0**2
                  + dm.C[3:].T @ dm.C[3:] / (th0 * w.rate_bandwidth_rad_s) ** 2)
+    nd = n // 2
+    for j in range(nd + 3, n):  # modal-rate penalty, psi_0 = 200 theta_0
+        q[j, j] += w.modal_weight / (200 * th0 * w.rate_bandwidth_rad_s) ** 2
     r = np.eye(3) / w.torque_nm**2
     s = sla.solve_discrete_are(aa, ba, q, r)
     k_ref = np.linalg.solve(r + ba.T @ s @ ba, ba.T @ s @ aa)
@@ -98,14 +101,41 @@ def test_freqshape_stable_over_the_robustness_grid(records):
     assert len(rec.robustness.points) == 81
 
 
-@pytest.mark.xfail(strict=True, reason="LQG: worst grid corner (modal -20 %, inertia +10 %) "
-                   "moves the first antisymmetric mode ~30 % below the design model (docs)")
 def test_lqg_stable_over_the_robustness_grid(records):
     _, rec = records["lqg"]
     assert rec.robustness.worst_radius < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="wheel mode: modal +-20 % corners unstable (docs)")
+def test_lqg_without_modal_weight_loses_the_grid_corner(desc):
+    """The reason for the modal-rate penalty: without it the corner modal -20 % / inertia +10 %
+    (first antisymmetric mode ~30 % below the design model) is unstable."""
+    _, rec = lqg.design(desc, weights=lqg.LqgWeights(modal_weight=0.0), loci=False)
+    assert rec.robustness.worst_radius > 1.0
+    assert rec.robustness.worst.modal_frequency == pytest.approx(0.8)
+    assert rec.robustness.worst.inertia == pytest.approx(1.1)
+
+
+@pytest.mark.parametrize("key", ["lqg", "freqshape", "lac_hac"])
+def test_linear_step_requirements_from_the_record(records, key):
+    _, rec = records[key]
+    req = Requirements()
+    limit = req.settle_time_s(rec.controller.actuator)
+    for m in rec.linear_steps["with_prefilter"].values():
+        assert m["settling_time_s"] < limit
+        assert m["overshoot_pct"] <= req.max_overshoot_pct
+
+
+def test_freqshape_loop_slower_than_lqg(records):
+    """Source finding: no rate feedback -> slightly worse (linear loops, no prefilter)."""
+    fs = records["freqshape"][1].linear_steps["loop_only"]
+    lq = records["lqg"][1].linear_steps["loop_only"]
+    for ax in ("roll", "yaw"):
+        assert fs[ax]["settling_time_s"] > lq[ax]["settling_time_s"]
+        assert fs[ax]["overshoot_pct"] > lq[ax]["overshoot_pct"]
+
+
+@pytest.mark.xfail(strict=True, reason="wheel mode: modal damping -50 % corners unstable: the "
+                   "speed-loop lag makes rate feedback non-passive above ~0.3 Hz (docs)")
 def test_wheel_stable_over_the_robustness_grid(records):
     _, rec = records["lac_hac"]
     assert rec.robustness.worst_radius < 1.0

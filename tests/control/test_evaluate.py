@@ -11,6 +11,7 @@ import pytest
 from flexctl.control.evaluate import (
     first_step_metrics,
     impulse_metrics,
+    limit_cycle,
     pointing_stability,
     step_metrics,
 )
@@ -71,3 +72,13 @@ def test_impulse_metrics_damped_decay():
     im = impulse_metrics(fr, 50.0, "roll")
     assert 0.005 < im["peak_deg"] < 0.01
     assert im["recovery_time_s"] is not None and im["recovery_time_s"] < 30 * math.log(10) + 10
+
+
+def test_limit_cycle_of_a_sine():
+    t = np.arange(0, 2000, 0.25)
+    fr = pd.DataFrame({"t_s": t, "pitch_deg": 0.003 * np.sin(2 * np.pi * t / 40.0) + 0.1,
+                       "pitch_cmd_deg": 0.1})
+    lc = limit_cycle(fr, "pitch", 100.0)
+    assert lc["amplitude_deg"] == pytest.approx(0.003, rel=1e-3)
+    assert lc["period_s"] == pytest.approx(40.0, rel=1e-2)
+    assert lc["fft_period_s"] == pytest.approx(40.0, rel=0.05)

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexctl.control import freqshape, lac_hac, lqg
-from flexctl.control.loop import DiscreteController
+from flexctl.control.loop import DiscreteController, reference_filter
 from flexctl.control.record import DesignRecord
 from flexctl.control.requirements import Requirements
 from flexctl.errors import ParameterError
@@ -76,8 +76,11 @@ class StateSpaceController:
         if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise ParameterError("controller.dtype", str(self.dtype), "must be float32 or float64")
         c = self.controller
-        object.__setattr__(self, "_mats", tuple(np.ascontiguousarray(m.T, dtype=dt)
-                                                for m in (c.A, c.B, c.C, c.D)))
+        mats = [np.ascontiguousarray(m.T, dtype=dt) for m in (c.A, c.B, c.C, c.D)]
+        if c.reference_tau_s > 0:
+            fa, fb, fc = reference_filter(c.reference_tau_s, c.dt)
+            mats += [np.ascontiguousarray(x.T, dtype=dt) for x in (fa, fb, fc)]
+        object.__setattr__(self, "_mats", tuple(mats))
 
     @property
     def actuator(self) -> str:
@@ -85,18 +88,34 @@ class StateSpaceController:
         return self.controller.actuator
 
     def initial_state(self, n_runs: int) -> NDArray[Any]:
-        """Zero state, shape (N, n)."""
-        return np.zeros((int(n_runs), self.controller.n_states), dtype=np.dtype(self.dtype))
+        """Zero state, shape (N, n) (+ 6 prefilter states per run when the prefilter is on).
+
+        The prefilter starts at rest at zero command (the scenario's initial attitude).
+        """
+        n = self.controller.n_states + (6 if self.controller.reference_tau_s > 0 else 0)
+        return np.zeros((int(n_runs), n), dtype=np.dtype(self.dtype))
 
     def step(self, state: NDArray[Any], meas: Measurements) -> tuple[Commands, NDArray[Any]]:
         """One cycle: ``c = C x + D y``, ``x+ = A x + B y`` (in ``dtype``)."""
         dt = np.dtype(self.dtype)
-        at, bt, ct, dtm = self._mats
-        err = meas.attitude_rad.astype(dt) - meas.command_rad.astype(dt)
-        y = np.concatenate([err, meas.rate_rad_s.astype(dt)], axis=1)
+        at, bt, ct, dtm = self._mats[:4]
+        nc = self.controller.n_states
         x = state.astype(dt, copy=False)
+        cmd_in = meas.command_rad.astype(dt)
+        xr_new = None
+        if len(self._mats) > 4:
+            fat, fbt, fct = self._mats[4:]
+            xr = x[:, nc:].reshape(-1, 3, 2)
+            ref = (xr @ fct)[..., 0]
+            xr_new = (xr @ fat + cmd_in[..., None] * fbt[0]).reshape(-1, 6)
+            cmd_in = ref
+            x = x[:, :nc]
+        err = meas.attitude_rad.astype(dt) - cmd_in
+        y = np.concatenate([err, meas.rate_rad_s.astype(dt)], axis=1)
         cmd = x @ ct + y @ dtm
         new = x @ at + y @ bt
+        if xr_new is not None:
+            new = np.concatenate([new, xr_new], axis=1)
         torque = cmd.astype(np.float64)
         if self.controller.actuator == "thrusters":
             return Commands(thruster_torque_nm=torque), new

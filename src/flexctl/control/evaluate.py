@@ -44,6 +44,7 @@ __all__ = [
     "compare_modes",
     "precision_comparison",
     "gamma_sweep",
+    "limit_cycle",
 ]
 
 Array = NDArray[np.float64]
@@ -225,7 +226,7 @@ def run_metrics(frame: pd.DataFrame, count_s: float = 0.001) -> dict[str, Any]:
 
 def run_mode(mode: str, *, duration_s: float = 2500.0, seed: int = 0, dtype: Any = np.float64,
              paddle_angle_deg: float = 180.0, disturbances: Sequence[Any] = (),
-             zero_commands: bool = False) -> Any:
+             zero_commands: bool = False, sensor_noise: bool = True) -> Any:
     """One closed-loop run of ``mode`` (exact integrator); returns (setup, telemetry)."""
     from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
     from flexctl.ets6.scenario import CommandSchedule, default_schedule
@@ -234,7 +235,8 @@ def run_mode(mode: str, *, duration_s: float = 2500.0, seed: int = 0, dtype: Any
     if zero_commands:
         cmds = CommandSchedule(tuple((0.0,) for _ in AXES), tuple((0.0,) for _ in AXES))
     sc = Scenario(duration_s=duration_s, commands=cmds, seed=seed,
-                  paddle_angle_deg=paddle_angle_deg, disturbances=tuple(disturbances))
+                  paddle_angle_deg=paddle_angle_deg, disturbances=tuple(disturbances),
+                  sensor_noise=sensor_noise)
     setup = make_setup(sc)
     ctl = make_controller(mode, setup, dtype)
     return setup, run_closed_loop(setup, ctl, make_integrator("exact", sc))
@@ -283,6 +285,29 @@ def precision_comparison(mode: str, *, duration_s: float = 600.0, seed: int = 0
     return {"max_attitude_diff_deg_" + a: float(d) for a, d in zip(AXES, diff, strict=True)} | {
         "fuel_float64_s": run_metrics(f64)["thruster_on_time_s"],
         "fuel_float32_s": run_metrics(f32)["thruster_on_time_s"]}
+
+
+def limit_cycle(frame: pd.DataFrame, axis: str, t_from_s: float) -> dict[str, float | None]:
+    """Amplitude and period of a sustained oscillation of the attitude error after ``t_from_s``.
+
+    Amplitude = half the peak-to-peak error [deg]; period = mean spacing of upward mean
+    crossings [s] (None with fewer than two); also the rms [deg] and the dominant FFT period.
+    """
+    v.one_of("axis", axis, AXES)
+    t = frame["t_s"].to_numpy()
+    e = (frame[f"{axis}_deg"] - frame[f"{axis}_cmd_deg"]).to_numpy()[t >= t_from_s]
+    if e.size < 8:
+        raise ParameterError("t_from_s", t_from_s, "must leave at least 8 samples")
+    x = e - e.mean()
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    dt = float(t[1] - t[0])
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(x.size, dt)
+    k = 1 + int(np.argmax(spec[1:]))
+    return {"amplitude_deg": float(0.5 * (x.max() - x.min())), "rms_deg": float(x.std()),
+            "mean_deg": float(e.mean()),
+            "period_s": float(np.mean(np.diff(up)) * dt) if up.size >= 2 else None,
+            "fft_period_s": float(1.0 / f[k])}
 
 
 def gamma_sweep(mode: str, gammas_deg: Sequence[float], requirements: Requirements | None = None

@@ -127,7 +127,8 @@ def design(
     fs_block = ObserverBlock(dm.A, dm.B, dm.C[att], sel, mgain, k[:, :n], k[:, n:n + 3],
                              k[:, n + 3:], af, bf, (0, 2))
     pitch_block, k_lqg = lqg_block(dm, b, axes=(1,))
-    ctl = observer_controller([fs_block, pitch_block], dt, "thrusters", "freqshape")
+    ctl = observer_controller([fs_block, pitch_block], dt, "thrusters", "freqshape",
+                              b.reference_tau_s)
     gains = {"K_fslq": k, "M_attitude_only": mgain, "K_lqg_pitch": k_lqg}
     params = {"centre_hz": w.centre_hz, "filter_damping": w.filter_damping,
               "penalty": w.penalty, "base": _asdict(b),

@@ -39,6 +39,7 @@ from flexctl.control.record import DesignRecord, analyse_design, design_inputs
 from flexctl.control.requirements import Requirements
 from flexctl.errors import ParameterError
 from flexctl.spacecraft import HybridModel, SpacecraftDescription
+from flexctl.spacecraft.statespace import zoh
 
 __all__ = ["LacHacWeights", "design", "lac_hac_controller", "lac_damping_curve"]
 
@@ -65,6 +66,8 @@ class LacHacWeights:
         Integral gain ``K_i = ki_rel * K_p * s_1`` [-] (0 = no integral).
     damping_tolerance : float
         Allowed relative loss of the smallest flexible damping ratio [-].
+    lowpass_hz : float
+        Corner of the second-order roll-off filter on the command [Hz] (0 = none).
     beta : float or None
         Fix the LAC gain instead of searching [1/s].
     """
@@ -76,6 +79,7 @@ class LacHacWeights:
     hac_bandwidth_rad_s: float = 0.03
     ki_rel: float = 0.0
     damping_tolerance: float = 0.1
+    lowpass_hz: float = 0.0
     beta: float | None = None
 
     def __post_init__(self) -> None:
@@ -92,28 +96,49 @@ class LacHacWeights:
         v.positive("wheel.hac_bandwidth_rad_s", self.hac_bandwidth_rad_s)
         v.nonnegative("wheel.ki_rel", self.ki_rel)
         v.in_open_interval("wheel.damping_tolerance", self.damping_tolerance, 0.0, 1.0)
+        v.nonnegative("wheel.lowpass_hz", self.lowpass_hz)
         if self.beta is not None:
             v.positive("wheel.beta", self.beta)
 
 
-def lac_hac_controller(kr: Array, kp: Array, ki: Array, dt: float) -> DiscreteController:
-    """``v = -K_r omega - K_p e - K_i (int e)``, output the delayed ``u``.
+def lac_hac_controller(kr: Array, kp: Array, ki: Array, dt: float,
+                       lowpass_hz: float = 0.0) -> DiscreteController:
+    """``v = F(z) [-K_r omega - K_p e - K_i (int e)]``, output the delayed ``u``.
 
-    State ``[u (3)]``, plus ``[int e (3)]`` when any ``K_i`` is non-zero.
+    State ``[u (3)]``, then ``[int e (3)]`` when any ``K_i`` is non-zero, then two states per
+    axis of the roll-off filter ``F = w_c^2 / (s^2 + 1.4 w_c s + w_c^2)`` (ZOH) when
+    ``lowpass_hz > 0``.
     """
     kr, kp, ki = (np.diag(np.asarray(x, dtype=float)) for x in (kr, kp, ki))
     nint = 3 if np.any(ki != 0.0) else 0
-    a = np.zeros((3 + nint, 3 + nint))
-    b = np.zeros((3 + nint, 6))
-    b[:3, :3] = -kp
-    b[:3, 3:] = -kr
+    nf = 6 if lowpass_hz > 0 else 0
+    n = 3 + nint + nf
+    # raw command rows over [x (n); y (6)]
+    raw = np.zeros((3, n + 6))
+    raw[:, n:n + 3] = -kp
+    raw[:, n + 3:] = -kr
     if nint:
-        a[:3, 3:] = -ki
-        a[3:, 3:] = np.eye(3)
-        b[3:, :3] = dt * np.eye(3)
-    c = np.zeros((3, 3 + nint))
+        raw[:, 3:6] = -ki
+    new = np.zeros((n, n + 6))
+    if nf:
+        wc = 2 * math.pi * lowpass_hz
+        fa, fb = zoh(np.array([[0.0, 1.0], [-wc**2, -1.4 * wc]]), np.array([[0.0], [wc**2]]),
+                     dt)
+        o = 3 + nint
+        for j in range(3):
+            sl = slice(o + 2 * j, o + 2 * j + 2)
+            new[sl, sl] = fa
+            new[sl, :] += np.outer(fb[:, 0], raw[j])
+            new[j, o + 2 * j] = 1.0  # u+ = filter output (first state)
+    else:
+        new[:3] = raw
+    if nint:
+        new[3:6, 3:6] = np.eye(3)
+        new[3:6, n:n + 3] = dt * np.eye(3)
+    c = np.zeros((3, n))
     c[:, :3] = np.eye(3)
-    return DiscreteController(a, b, c, np.zeros((3, 6)), dt, "wheels", "wheel")
+    return DiscreteController(new[:, :n], new[:, n:], c, np.zeros((3, 6)), dt, "wheels",
+                              "wheel")
 
 
 def _flex_damping(ev: NDArray[np.complex128], dt: float, fmin_hz: float) -> float:
@@ -132,7 +157,7 @@ def lac_damping_curve(dm: DesignModel, desc: SpacecraftDescription, inertia: Arr
     act = actuator_matrices(desc, "wheels", dm.dt)
     out = []
     for beta in betas:
-        ctl = lac_hac_controller(beta * inertia, np.zeros(3), np.zeros(3), dm.dt)
+        ctl = lac_hac_controller(beta * inertia, np.zeros(3), np.zeros(3), dm.dt, w.lowpass_hz)
         lm = assemble_loop(dm.A, dm.B, dm.C, act, ctl, pitch_gains)
         out.append(_flex_damping(lm.eigenvalues(), dm.dt, w.flex_min_hz))
     return betas, np.asarray(out)
@@ -168,11 +193,12 @@ def design(
     kr = beta * inertia
     kp = inertia * s1 * (beta - s1)
     ki = w.ki_rel * kp * s1
-    ctl = lac_hac_controller(kr, kp, ki, dt)
+    ctl = lac_hac_controller(kr, kp, ki, dt, w.lowpass_hz)
     gains = {"K_rate": kr, "K_p": kp, "K_i": ki}
     params = {"beta_1_s": beta, "lac_beta_grid": betas.tolist(),
               "lac_min_flex_damping": [None if not np.isfinite(x) else float(x) for x in damp],
-              "hac_bandwidth_rad_s": s1, "ki_rel": w.ki_rel, "n_modes": w.n_modes,
+              "hac_bandwidth_rad_s": s1, "lowpass_hz": w.lowpass_hz, "ki_rel": w.ki_rel,
+              "n_modes": w.n_modes,
               "axis_inertia_kg_m2": inertia.tolist()}
     rec = analyse_design("wheel", ctl, full, req, gains, params, analyse=analyse, loci=loci)
     return ctl, rec

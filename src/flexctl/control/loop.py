@@ -57,6 +57,7 @@ __all__ = [
     "DiscreteController",
     "LoopModel",
     "perturbed_model",
+    "reference_filter",
     "thruster_params",
     "thruster_linearisation",
     "pitch_filter_matrices",
@@ -119,6 +120,10 @@ class DiscreteController:
         Where the torque command ``c`` [N m] (roll, pitch, yaw) goes.
     name : str
         Mode name.
+    reference_tau_s : float
+        Time constant [s] of the attitude-command prefilter (critically damped second order,
+        :func:`reference_filter`), applied to the command before the error is formed; 0 = off.
+        It is outside the feedback loop (no effect on stability or margins).
 
     Notes
     -----
@@ -133,6 +138,7 @@ class DiscreteController:
     dt: float
     actuator: str
     name: str
+    reference_tau_s: float = 0.0
 
     def __post_init__(self) -> None:
         n = self.A.shape[0]
@@ -141,6 +147,7 @@ class DiscreteController:
             v.matrix_shape(f"controller.{field}", arr, shape)
         v.positive("controller.dt", self.dt)
         v.one_of("controller.actuator", self.actuator, ("thrusters", "wheels"))
+        v.nonnegative("controller.reference_tau_s", self.reference_tau_s)
 
     @property
     def n_states(self) -> int:
@@ -155,8 +162,21 @@ class DiscreteController:
     def as_dict(self) -> dict[str, object]:
         """JSON-ready matrices."""
         return {"name": self.name, "actuator": self.actuator, "dt": self.dt,
+                "reference_tau_s": self.reference_tau_s,
                 "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
                 "D": self.D.tolist()}
+
+
+def reference_filter(tau_s: float, dt: float) -> tuple[Array, Array, Array]:
+    """Command prefilter ``1 / (tau s + 1)^2`` per axis, ZOH: ``(A, B, C)`` for one axis.
+
+    ``x+ = A x + B r``, ``r_f = C x`` (state = filtered command and its rate); unit DC gain.
+    """
+    tau = v.positive("reference_tau_s", tau_s)
+    a = np.array([[0.0, 1.0], [-1.0 / tau**2, -2.0 / tau]])
+    b = np.array([[0.0], [1.0 / tau**2]])
+    ad, bd = zoh(a, b, dt)
+    return ad, bd, np.array([[1.0, 0.0]])
 
 
 def perturbed_model(model: HybridModel, p: Perturbation) -> HybridModel:
@@ -263,6 +283,10 @@ class LoopModel:
     A, B, C : ndarray
     n_plant, n_actuator, n_sensor, n_controller : int
         Sizes of the state blocks.
+    B_ref : ndarray (n, 3)
+        Closed-loop input of the attitude command (it enters the controller as ``-r``).
+    C_att : ndarray (3, n)
+        True body attitude [rad].
     """
 
     A: Array
@@ -273,6 +297,8 @@ class LoopModel:
     n_sensor: int
     n_controller: int
     dt: float
+    B_ref: Array
+    C_att: Array
 
     @property
     def A_closed(self) -> Array:
@@ -286,6 +312,29 @@ class LoopModel:
     def spectral_radius(self) -> float:
         """Largest |z| of the closed loop."""
         return float(np.max(np.abs(self.eigenvalues())))
+
+    def step_response(self, axis: int, step_rad: float, n_steps: int,
+                      reference_tau_s: float = 0.0) -> Array:
+        """True attitude (n_steps + 1, 3) [rad] after a command step on ``axis`` at k = 0.
+
+        ``reference_tau_s`` > 0 passes the command through :func:`reference_filter`.
+        """
+        acl = self.A_closed
+        r = np.zeros(3)
+        x = np.zeros(acl.shape[0])
+        out = np.zeros((n_steps + 1, 3))
+        xr = np.zeros(2)
+        if reference_tau_s > 0:
+            fa, fb, fc = reference_filter(reference_tau_s, self.dt)
+        for k in range(n_steps):
+            if reference_tau_s > 0:
+                r[axis] = float((fc @ xr)[0])
+                xr = fa @ xr + fb[:, 0] * step_rad
+            else:
+                r[axis] = step_rad
+            x = acl @ x + self.B_ref @ r
+            out[k + 1] = self.C_att @ x
+        return out
 
     def axis_closed(self, axis: int, k: float) -> Array:
         """Closed-loop matrix with the command of ``axis`` scaled by ``k`` (others closed)."""
@@ -412,4 +461,9 @@ def assemble_loop(
     a[s_s, sp] += gs @ cp_pitch
     a[sc, :] = controller.B @ ymeas
     a[sc, sc] += controller.A
-    return LoopModel(a, b, c_out, npl, na, ns, nc, dt)
+    e_c = np.zeros((ntot, nc))
+    e_c[sc] = np.eye(nc)
+    b_ref = -b @ controller.D[:, :3] - e_c @ controller.B[:, :3]
+    c_att = np.zeros((3, ntot))
+    c_att[:, sp] = cp[:3]
+    return LoopModel(a, b, c_out, npl, na, ns, nc, dt, b_ref, c_att)

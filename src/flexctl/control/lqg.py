@@ -8,7 +8,13 @@ Design (all discrete at the control period, on the reduced model):
 * one-period computation delay -- the LQ problem is solved on the delay-augmented model
   (``control.dlqr``), so the gain feeds back the command being applied;
 * weights (Bryson) -- body attitude ``1 / theta_0^2``, body rate ``1 / (theta_0 w_r)^2``,
-  command ``1 / T_0^2``; the defaults give rigid-body closed-loop poles near 0.06 rad/s;
+  command ``1 / T_0^2``, plus a modal-rate penalty (``modal_weight``): actively damping the
+  kept modes makes the loop tolerate the grid's modal-frequency and inertia errors (with
+  ``modal_weight = 0`` the corner "modal -20 %, inertia +10 %", which moves the first
+  antisymmetric mode from 0.19 to ~0.135 Hz, is unstable);
+* two degrees of freedom -- the attitude command passes through a critically damped prefilter
+  (``reference_tau_s``, 20 s): outside the loop, it keeps the step overshoot low once the PWM's
+  minimum pulse and residue add their lag;
 * estimator -- ``control.dlqe`` on the design model with the process noise on the torque input and
   the measurement noise of the sensors (roll/yaw IRU near-ideal, pitch from the pitch filter);
   the current-estimate gain ``M = P C^T (C P C^T + R)^-1`` is used (the sample is available
@@ -69,6 +75,15 @@ class LqgWeights:
         Measurement noise of the rates [rad/s] (1 sigma).
     min_damping : float
         Damping floor of the design model's modes [-].
+    modal_weight : float
+        Penalty on the modal rates relative to the body rate, with the modal scale
+        ``psi_0 = 200 theta_0`` [kg^1/2 m per rad, the body/modal coupling ratio I / delta] [-].
+    modal_noise : float
+        Process noise driving each modal acceleration in the estimator, relative to the
+        torque noise mapped through the inertia [-] (0 = modes driven by the torque only).
+    reference_tau_s : float
+        Attitude-command prefilter time constant [s] (0 = off), see
+        :func:`flexctl.control.loop.reference_filter`.
     """
 
     n_modes: int = 4
@@ -79,6 +94,9 @@ class LqgWeights:
     attitude_noise_rad: tuple[float, float, float] = (1e-5, 3e-4, 1e-5)
     rate_noise_rad_s: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
     min_damping: float = 0.0
+    modal_weight: float = 10.0
+    modal_noise: float = 0.0
+    reference_tau_s: float = 20.0
 
     def __post_init__(self) -> None:
         if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, int) or (
@@ -93,6 +111,9 @@ class LqgWeights:
                 from flexctl.errors import ParameterError
                 raise ParameterError(f"lqg.{name}", arr.tolist(), "must be > 0")
         v.nonnegative("lqg.min_damping", self.min_damping)
+        v.nonnegative("lqg.modal_weight", self.modal_weight)
+        v.nonnegative("lqg.modal_noise", self.modal_noise)
+        v.nonnegative("lqg.reference_tau_s", self.reference_tau_s)
 
 
 def thruster_torque_map(desc: SpacecraftDescription) -> Array:
@@ -111,6 +132,10 @@ def lq_gain(dm: DesignModel, w: LqgWeights, af: Array | None = None, bf: Array |
     rows = np.arange(3) if attitude_rows is None else attitude_rows
     q = np.zeros((aa.shape[0], aa.shape[0]))
     q[:n, :n] = c[rows].T @ c[rows] / th0**2 + c[3:].T @ c[3:] / (th0 * w.rate_bandwidth_rad_s) ** 2
+    if w.modal_weight > 0.0 and dm.n_modes:
+        nd = n // 2
+        idx = np.arange(nd + 3, n)
+        q[idx, idx] += w.modal_weight / (200.0 * th0 * w.rate_bandwidth_rad_s) ** 2
     r = np.eye(3) / w.torque_nm**2
     nn = np.zeros((aa.shape[0], 3))
     if q_extra is not None:
@@ -127,9 +152,20 @@ def kalman_gain(dm: DesignModel, w: LqgWeights, rows: NDArray[np.intp]) -> Array
     """Current-estimate Kalman gain for the measurement ``rows`` of ``[theta; rate]``."""
     noise = np.concatenate([w.attitude_noise_rad, w.rate_noise_rad_s])[rows]
     rn = np.diag(noise**2)
-    qn = np.eye(3) * w.disturbance_nm**2
     c = dm.C[rows]
-    _, p, _ = control.dlqe(dm.A, dm.B, c, qn, rn)
+    g = dm.B
+    qn = np.eye(3) * w.disturbance_nm**2
+    if w.modal_noise > 0.0 and dm.n_modes:
+        # extra noise on each modal acceleration, scaled like the torque noise's effect
+        n = dm.n_states
+        nd = n // 2
+        gm = np.zeros((n, dm.n_modes))
+        gm[nd + 3:, :] = np.eye(dm.n_modes) * dm.dt
+        scale = w.modal_noise * float(np.max(np.abs(dm.B[nd + 3:]))) / dm.dt
+        g = np.hstack([g, gm])
+        qn = np.diag(np.concatenate([np.full(3, w.disturbance_nm**2),
+                                     np.full(dm.n_modes, (scale * w.disturbance_nm) ** 2)]))
+    _, p, _ = control.dlqe(dm.A, g, c, qn, rn)
     p = np.asarray(p)
     return np.asarray(p @ c.T @ np.linalg.inv(c @ p @ c.T + rn))
 
@@ -174,7 +210,8 @@ def design(
     dm = design_model(desc, gamma, w.n_modes, req.control_period_s, thruster_torque_map(desc),
                       w.min_damping)
     blk, k = lqg_block(dm, w)
-    ctl = observer_controller([blk], req.control_period_s, "thrusters", "lqg")
+    ctl = observer_controller([blk], req.control_period_s, "thrusters", "lqg",
+                              w.reference_tau_s)
     gains = {"K_lq": k, "M_kalman": blk.M}
     params = {"weights": _asdict(w), "design_model_frequencies_hz":
               dm.mode_frequencies_hz.tolist()}

@@ -181,7 +181,7 @@ class ObserverBlock:
 
 
 def observer_controller(blocks: Sequence[ObserverBlock], dt: float, actuator: str,
-                        name: str) -> DiscreteController:
+                        name: str, reference_tau_s: float = 0.0) -> DiscreteController:
     """Assemble the blocks into one :class:`DiscreteController` (state ``[u; blocks...]``)."""
     cover = sorted(a for b in blocks for a in b.axes)
     if cover != [0, 1, 2]:
@@ -224,4 +224,4 @@ def observer_controller(blocks: Sequence[ObserverBlock], dt: float, actuator: st
         e[j] = 1.0
         xn, _ = step(np.zeros(nx), e)
         b[:, j] = xn
-    return DiscreteController(a, b, c, np.zeros((3, 6)), dt, actuator, name)
+    return DiscreteController(a, b, c, np.zeros((3, 6)), dt, actuator, name, reference_tau_s)

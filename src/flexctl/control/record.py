@@ -134,6 +134,9 @@ class DesignRecord:
     margins : dict axis -> Margins
     robustness : RobustnessResult or None
     pwm_radius : tuple of (gain, radius)
+    linear_steps : dict
+        ``{"with_prefilter" | "loop_only": {axis: step metrics}}`` of the nominal linear loop
+        (the requirements' step on each axis alone, 300 s window).
     loci : dict axis -> ParameterLocusData
     bode : dict axis -> FrequencyResponse
     """
@@ -149,6 +152,7 @@ class DesignRecord:
     pwm_radius: tuple[tuple[float, float], ...] = ()
     loci: dict[str, ParameterLocusData] = field(default_factory=dict)
     bode: dict[str, FrequencyResponse] = field(default_factory=dict)
+    linear_steps: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def conserved(self) -> int:
@@ -201,6 +205,7 @@ class DesignRecord:
             "margins": {ax: m.as_dict() for ax, m in self.margins.items()},
             "robustness": self.robustness.as_dict() if self.robustness else None,
             "pwm_describing_function": [{"gain": g, "radius": r} for g, r in self.pwm_radius],
+            "linear_step_metrics": self.linear_steps,
         }
         if ev is not None:
             order = np.argsort(-np.abs(ev))
@@ -245,5 +250,22 @@ def analyse_design(
     lc = {ax: _axis_locus(lm, i) for i, ax in enumerate(AXES)} if loci else {}
     if not loci:
         bode = {}
+    steps = {"with_prefilter": linear_step_metrics(lm, req, ctl.reference_tau_s),
+             "loop_only": linear_step_metrics(lm, req, 0.0)}
     return DesignRecord(mode, ctl, gains, parameters, req, ev, margins, rob, tuple(pwm), lc,
-                        bode)
+                        bode, steps)
+
+
+def linear_step_metrics(lm: LoopModel, req: Requirements, reference_tau_s: float,
+                        window_s: float = 300.0) -> dict[str, Any]:
+    """Step metrics of the linear loop, each axis stepped alone by ``req.step_deg``."""
+    from flexctl.control.evaluate import step_metrics
+
+    n = int(round(window_s / lm.dt))
+    t = np.arange(n + 1) * lm.dt
+    out: dict[str, Any] = {}
+    for i, ax in enumerate(AXES):
+        y = np.degrees(lm.step_response(i, math.radians(req.step_deg), n, reference_tau_s))
+        out[ax] = step_metrics(t, y[:, i], 0.0, req.step_deg, 0.0, window_s + lm.dt,
+                               req.settle_band_deg).as_dict()
+    return out
