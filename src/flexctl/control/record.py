@@ -262,7 +262,7 @@ def linear_step_metrics(lm: LoopModel, req: Requirements, reference_tau_s: float
     from flexctl.control.evaluate import step_metrics
 
     n = int(round(window_s / lm.dt))
-    t = np.arange(n + 1) * lm.dt
+    t = np.arange(n + 1, dtype=np.float64) * lm.dt
     out: dict[str, Any] = {}
     for i, ax in enumerate(AXES):
         y = np.degrees(lm.step_response(i, math.radians(req.step_deg), n, reference_tau_s))
