@@ -11,6 +11,7 @@ import asyncio
 import json
 import re
 import socket
+import threading
 import urllib.request
 from pathlib import Path
 from typing import Any
@@ -245,11 +246,20 @@ def test_server_survives_malformed_requests(
     _raw(port, b"POST /designer HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 5\r\n\r\n{{{{{")
     html = urllib.request.urlopen(designer_server.url, timeout=20).read().decode()
     token = re.search(r'"token":\s*"([^"]+)"', html)
-    if token is not None:
+    assert token is not None, "no session token in the page"
+    outcome: list[str] = []
+
+    def ws_client() -> None:  # own thread: Playwright's sync API owns this thread's loop
         try:
             asyncio.run(_garbage_over_websocket(designer_server.url, token.group(1)))
-        except Exception:  # noqa: BLE001 - the server may refuse or drop us; that is fine
-            pass
+            outcome.append("sent")
+        except Exception as exc:  # noqa: BLE001 - a refusal or a dropped socket is fine
+            outcome.append(type(exc).__name__)
+
+    t = threading.Thread(target=ws_client)
+    t.start()
+    t.join(30)
+    assert outcome, "websocket client did not finish"
     assert designer_server.alive()
     # the open session still works, and a new one loads
     r = revision(page)
