@@ -1,11 +1,12 @@
+# ruff: noqa: E402  (BLAS threads are pinned before NumPy is imported)
 """Benchmark: the designer's server-side update after an edit, for loops up to order 20.
 
 Run: ``.venv/bin/python benchmarks/bench_designer.py [--repeats 10]``
 
 For each loop and each kind of edit it times
-* ours: ``update`` + ``compute_views`` (locus, closed-loop poles, step, Bode of output/input and
-  error/input, margins) + ``push_views`` into Bokeh data sources attached to a Bokeh Document
-  (what the server does before it sends the patch to the browser);
+* ours: ``update`` (validation included) + ``compute_views`` (locus, closed-loop poles, step,
+  Bode of output/input and error/input, margins) + ``push_views`` into Bokeh data sources
+  attached to a Bokeh Document (what the server does before it sends the patch to the browser);
 * baseline: python-control for the same edit: ``control.root_locus_map`` + ``control.feedback``
   + ``control.step_response`` + ``control.frequency_response`` (output/input and error/input) +
   ``control.stability_margins``, on the same time and frequency grids.
@@ -14,9 +15,18 @@ Edits: "gain" (slider move: the locus is reused, only poles, step and Bode chang
 zero" (a compensator zero dragged to a new place each repeat: everything is recomputed, no cache
 hit). The robustness overlay (5 coarse loci) is computed after the main views are sent and is
 timed separately. Target: main update < 100 ms for order <= 20.
+
+BLAS is pinned to one thread (before NumPy loads) for ours and the baseline alike: the matrices
+are at most 21 x 21 and a multi-threaded OpenBLAS is much slower on a shared machine (the same
+setting is recommended for the server: ``OPENBLAS_NUM_THREADS=1 flexctl designer``).
 """
 
 from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import argparse
 import dataclasses
@@ -62,13 +72,15 @@ def flexible_loop(order: int) -> LoopSpec:
 def cases() -> list[tuple[str, object]]:
     out = []
     bal = initial_state(LoopSpec(kind="balloon"))  # full double pendulum + K1/K2/K3 compensator
-    out.append(("balloon full (8)", bal))
+    out.append(("balloon simplified", bal))
+    full = initial_state(LoopSpec(kind="balloon", form="full"))  # double pendulum
+    out.append(("balloon full", full))
     pitch = initial_state(loop_spec_from_name("ets6-pitch"))  # reduced model + PD
-    out.append(("ETS-VI pitch (12)", pitch))
+    out.append(("ETS-VI pitch", pitch))
     flex = initial_state(flexible_loop(18))
     flex = dataclasses.replace(flex, gain=0.05, zeros=(-0.2 + 0j,), poles=(-0.3 + 0.4j,))
     flex = update(flex, SetGain(0.05))
-    out.append(("flexible 18 + C (20)", flex))
+    out.append(("flexible 18 + C", flex))
     return out
 
 
@@ -88,7 +100,8 @@ def ours(state, edit, sources) -> tuple[float, float, float]:  # noqa: ANN001
             (np.asarray(num), np.asarray(den)), max_rel_step=_analysis.DISPLAY_STEP
         )
         t_locus = time.perf_counter() - t0
-    compute_views(state, overlay=False)  # the page's current views (nominal locus cached)
+    _analysis._locus_data.cache_clear()  # no cache hit for the edited loop ...
+    compute_views(state, overlay=False)  # ... but the page's current views are cached
     t0, c0 = time.perf_counter(), time.process_time()
     new = update(state, edit)
     v = compute_views(new, overlay=False)

@@ -46,7 +46,7 @@ class DesignerServer:
 
     def __init__(self, loop: str) -> None:
         self.port = free_port()
-        env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+        env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "flexctl.cli", "designer", "--loop", loop,
              "--port", str(self.port), "--no-browser"],
