@@ -15,6 +15,7 @@ compares it bit for bit with the stored row (and series).
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 import time
@@ -123,11 +124,20 @@ def chunk_tables(
 
 
 def check_runs(spec: CampaignSpec, plan: RunPlan, run_ids: Sequence[int] | None = None) -> None:
-    """Check every run's configuration; raise ParameterError naming the first bad run."""
+    """Check every run's configuration; raise ParameterError naming the first bad run.
+
+    Each distinct configuration is checked once (runs that differ only by their seed share it).
+    """
     kind = spec.kind_entry
+    seen: set[str] = set()
     for i in range(spec.runs) if run_ids is None else run_ids:
+        cfg = plan.config(i)
+        key = json.dumps(cfg, sort_keys=True)
+        if key in seen:
+            continue
+        seen.add(key)
         try:
-            kind.check_config(plan.config(i))
+            kind.check_config(cfg)
         except ParameterError as exc:
             raise ParameterError(
                 f"run {i}: {exc.field}", exc.value, exc.rule + " (drawn by the dispersions)"
