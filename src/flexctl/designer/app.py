@@ -244,6 +244,7 @@ class DesignerApp:
         self.sources = make_sources()
         self._syncing = False
         self._overlay_pending = False
+        self._pending_moves: dict[tuple[str, int], MoveRoot] = {}
         self._build()
         self.refresh(reset_ranges=True)
 
@@ -687,9 +688,24 @@ class DesignerApp:
             s = complex(float(xs[i]), float(ys[i]))
             target = complex(s.real, abs(s.imag)) if z.imag else complex(s.real, 0.0)
             if abs(target - z) > 1e-12 * max(1.0, abs(z)):
-                self.apply(MoveRoot(kind, i, s))
+                self._queue_move(MoveRoot(kind, i, s))
                 return
-        self.refresh()  # snap the sources back (e.g. a real root moved off the axis)
+        if not self._pending_moves:
+            self.refresh()  # snap the sources back (e.g. a real root moved off the axis)
+
+    def _queue_move(self, edit: MoveRoot) -> None:
+        """Drag positions arrive faster than a locus is computed: keep the latest per root and
+        apply them on the next tick (at once without a server)."""
+        first = not self._pending_moves
+        self._pending_moves[(edit.kind, edit.index)] = edit
+        if first:
+            self._later(self._flush_moves)
+
+    def _flush_moves(self) -> None:
+        moves = list(self._pending_moves.values())
+        self._pending_moves.clear()
+        for edit in moves:
+            self.apply(edit)
 
     def _on_drag_zero(self, _attr: str, _old: Any, new: Any) -> None:
         self._drag("zero", new)
