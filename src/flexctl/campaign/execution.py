@@ -181,7 +181,7 @@ def _make_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
         host="127.0.0.1",
         dashboard_address=None,
         memory_limit="2GiB",
-        silence_logs=logging.ERROR,
+        silence_logs=logging.CRITICAL,
     )
     return Client(cluster), cluster
 
