@@ -71,7 +71,7 @@ def test_thruster_modes_step_requirement_in_the_nonlinear_run(short_runs, mode):
         assert m["overshoot_pct"] <= req.max_overshoot_pct
 
 
-def test_wheel_mode_settles_within_200_s_without_overshoot(short_runs):
+def test_wheel_mode_step_requirement_in_the_nonlinear_run(short_runs):
     for ax in ("roll", "pitch", "yaw"):
         m = short_runs["wheel"][ax]
         assert m["settling_time_s"] < Requirements().settle_time_wheels_s

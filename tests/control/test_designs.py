@@ -90,6 +90,7 @@ def test_nominal_full_loop_inside_the_required_radius(records, mode):
 
 
 def test_wheel_mode_conserved_eigenvalues_are_momentum_and_null_space(records):
+    """Eigenvalues at z = 1: total angular momentum (3) + wheel null space (1)."""
     _, rec = records["lac_hac"]
     assert rec.conserved == 4  # 3 total angular momentum + 1 wheel null-space direction
 
@@ -134,8 +135,6 @@ def test_freqshape_loop_slower_than_lqg(records):
         assert fs[ax]["overshoot_pct"] > lq[ax]["overshoot_pct"]
 
 
-@pytest.mark.xfail(strict=True, reason="wheel mode: modal damping -50 % corners unstable: the "
-                   "speed-loop lag makes rate feedback non-passive above ~0.3 Hz (docs)")
 def test_wheel_stable_over_the_robustness_grid(records):
     _, rec = records["lac_hac"]
     assert rec.robustness.worst_radius < 1.0
@@ -147,3 +146,28 @@ def test_margins_positive_per_axis(records):
         for m in rec.margins.values():
             assert m.gain_margin > 1.0
             assert m.phase_margin_deg > 20.0
+
+
+def test_wheel_inverse_cancels_the_speed_loop(desc):
+    """W^-1 in series with the linear speed loop is the identity (impulse response)."""
+    import control
+
+    from flexctl.control.loop import wheel_loop_matrices
+
+    gdt, a1, a0 = lac_hac.wheel_loop_inverse(desc, 0.25)
+    a, b, c, d = wheel_loop_matrices(desc, 0.25)
+    loop = control.ss(a, b, c, d, 0.25)
+    inv = control.tf([1.0, a1, a0], [gdt, 0.0, 0.0], 0.25)
+    pulse = np.zeros(40)
+    pulse[0] = 1.0
+    for ax in range(3):
+        series = control.ss(inv) * loop[ax, ax]
+        resp = control.forced_response(series, T=np.arange(40) * 0.25, U=pulse)
+        np.testing.assert_allclose(np.ravel(resp.outputs), pulse, atol=1e-9)
+
+
+def test_wheel_without_speed_loop_inverse_loses_the_grid(desc):
+    w = lac_hac.LacHacWeights(invert_speed_loop=False, robust_frequency_scales=(1.0,),
+                              robust_damping_scale=1.0)
+    _, rec = lac_hac.design(desc, weights=w, loci=False)
+    assert rec.robustness.worst_radius > 1.0

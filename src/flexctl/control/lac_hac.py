@@ -13,9 +13,9 @@
   destabilising a mode.
 * HAC (high-authority control) -- a low-bandwidth attitude loop on top,
   ``T = -K_p (theta - theta_cmd) - K_i int (theta - theta_cmd) dt``. With the LAC rate gain,
-  the rigid axis is ``I s^2 + K_r s + K_p``: ``K_p = I s_1 (beta - s_1)`` places its slow pole at
-  ``s_1 = min(hac_bandwidth_rad_s, beta / 2)`` (no overshoot; critically damped at
-  ``beta / 2``), the other at ``beta - s_1``. The
+  the rigid axis is ``I s^2 + K_r s + K_p``: ``K_p = I (beta / (2 zeta_h))^2`` gives it the
+  damping ratio ``zeta_h`` (``hac_damping``, 0.6: about 10 % overshoot, inside the settling
+  band, and the fastest 10 % settling for a given rate gain, ~``4.2 / beta``). The
   integral is off by default (``ki_rel = 0``): with stiction at zero wheel speed an integrator
   only adds a slow stick-slip cycle.
 
@@ -27,6 +27,7 @@ speed loop.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,8 @@ from flexctl.errors import ParameterError
 from flexctl.spacecraft import HybridModel, SpacecraftDescription
 from flexctl.spacecraft.statespace import zoh
 
-__all__ = ["LacHacWeights", "design", "lac_hac_controller", "lac_damping_curve"]
+__all__ = ["LacHacWeights", "design", "lac_hac_controller", "lac_damping_curve",
+           "wheel_loop_inverse"]
 
 Array = NDArray[np.float64]
 
@@ -60,26 +62,36 @@ class LacHacWeights:
         Log-grid points of the search.
     flex_min_hz : float
         Poles above this frequency count as flexible [Hz].
-    hac_bandwidth_rad_s : float
-        s_1, slow rigid pole [rad/s].
+    hac_damping : float
+        Damping ratio of the rigid axis with LAC + HAC [-].
     ki_rel : float
-        Integral gain ``K_i = ki_rel * K_p * s_1`` [-] (0 = no integral).
+        Integral gain ``K_i = ki_rel * K_p * w_n`` [-] (0 = no integral).
     damping_tolerance : float
         Allowed relative loss of the smallest flexible damping ratio [-].
     lowpass_hz : float
         Corner of the second-order roll-off filter on the command [Hz] (0 = none).
+    invert_speed_loop : bool
+        Cancel the speed loop's linear dynamics in the controller (:func:`wheel_loop_inverse`).
+    robust_frequency_scales : tuple of float
+        The LAC criterion is evaluated on design models with the modal frequencies scaled by
+        each of these and the damping by ``robust_damping_scale`` (worst case taken) [-].
+    robust_damping_scale : float
+        [-].
     beta : float or None
         Fix the LAC gain instead of searching [1/s].
     """
 
     n_modes: int = 4
     beta_range: tuple[float, float] = (0.003, 1.0)
-    n_beta: int = 25
+    n_beta: int = 60
     flex_min_hz: float = 0.08
-    hac_bandwidth_rad_s: float = 0.03
+    hac_damping: float = 0.6
     ki_rel: float = 0.0
-    damping_tolerance: float = 0.1
+    damping_tolerance: float = 0.2
     lowpass_hz: float = 0.0
+    invert_speed_loop: bool = True
+    robust_frequency_scales: tuple[float, ...] = (0.8, 1.0, 1.2)
+    robust_damping_scale: float = 0.5
     beta: float | None = None
 
     def __post_init__(self) -> None:
@@ -93,52 +105,85 @@ class LacHacWeights:
         if isinstance(self.n_beta, bool) or not isinstance(self.n_beta, int) or self.n_beta < 2:
             raise ParameterError("wheel.n_beta", self.n_beta, "must be an integer >= 2")
         v.positive("wheel.flex_min_hz", self.flex_min_hz)
-        v.positive("wheel.hac_bandwidth_rad_s", self.hac_bandwidth_rad_s)
+        v.positive("wheel.hac_damping", self.hac_damping)
         v.nonnegative("wheel.ki_rel", self.ki_rel)
         v.in_open_interval("wheel.damping_tolerance", self.damping_tolerance, 0.0, 1.0)
         v.nonnegative("wheel.lowpass_hz", self.lowpass_hz)
+        if not self.robust_frequency_scales:
+            raise ParameterError("wheel.robust_frequency_scales", self.robust_frequency_scales,
+                                 "must not be empty")
+        for f in self.robust_frequency_scales:
+            v.positive("wheel.robust_frequency_scales", f)
+        v.positive("wheel.robust_damping_scale", self.robust_damping_scale)
         if self.beta is not None:
             v.positive("wheel.beta", self.beta)
 
 
-def lac_hac_controller(kr: Array, kp: Array, ki: Array, dt: float,
-                       lowpass_hz: float = 0.0) -> DiscreteController:
-    """``v = F(z) [-K_r omega - K_p e - K_i (int e)]``, output the delayed ``u``.
+def wheel_loop_inverse(desc: SpacecraftDescription, dt: float) -> tuple[float, float, float]:
+    """``(g dt, a1, a0)`` of the linear speed loop ``T_body / c = g dt z^2 / (z^2 + a1 z + a0)``.
 
-    State ``[u (3)]``, then ``[int e (3)]`` when any ``K_i`` is non-zero, then two states per
-    axis of the roll-off filter ``F = w_c^2 / (s^2 + 1.4 w_c s + w_c^2)`` (ZOH) when
-    ``lowpass_hz > 0``.
+    From (97)-(100) with the tachometer's cycle-average speed (see
+    :func:`flexctl.control.loop.wheel_loop_matrices`): ``g = K^w K^c K^t``,
+    ``a1 = -(1 - g dt / 2)``, ``a0 = g dt / 2`` (ETS-VI: poles 0.6 and 0.25, unit DC gain).
+    """
+    wh = desc.wheels
+    if wh is None:
+        raise ParameterError("wheels", None, "section is missing from the spacecraft model",
+                             show_value=False)
+    gdt = wh.speed_loop_gain * wh.quantizer_counts_per_nm * wh.torque_per_count * dt
+    return gdt, -(1.0 - gdt / 2.0), gdt / 2.0
+
+
+def lac_hac_controller(kr: Array, kp: Array, ki: Array, dt: float, lowpass_hz: float = 0.0,
+                       inverse: tuple[float, float, float] | None = None) -> DiscreteController:
+    """``u+ = W^-1(z) F(z) [-K_r omega - K_p e - K_i (int e)]``, output the delayed ``u``.
+
+    State ``[u (3)]``; ``[int e (3)]`` when any ``K_i`` is non-zero; two states per axis of the
+    roll-off ``F = w_c^2 / (s^2 + 1.4 w_c s + w_c^2)`` (ZOH) when ``lowpass_hz > 0``; the two
+    previous filter outputs per axis when ``inverse = (g dt, a1, a0)`` cancels the speed loop's
+    dynamics (:func:`wheel_loop_inverse`): ``w = (v + a1 v_-1 + a0 v_-2) / (g dt)``.
     """
     kr, kp, ki = (np.diag(np.asarray(x, dtype=float)) for x in (kr, kp, ki))
     nint = 3 if np.any(ki != 0.0) else 0
-    nf = 6 if lowpass_hz > 0 else 0
-    n = 3 + nint + nf
-    # raw command rows over [x (n); y (6)]
-    raw = np.zeros((3, n + 6))
-    raw[:, n:n + 3] = -kp
-    raw[:, n + 3:] = -kr
-    if nint:
-        raw[:, 3:6] = -ki
-    new = np.zeros((n, n + 6))
-    if nf:
+    nlp = 6 if lowpass_hz > 0 else 0
+    ninv = 6 if inverse is not None else 0
+    n = 3 + nint + nlp + ninv
+    if nlp:
         wc = 2 * math.pi * lowpass_hz
         fa, fb = zoh(np.array([[0.0, 1.0], [-wc**2, -1.4 * wc]]), np.array([[0.0], [wc**2]]),
                      dt)
-        o = 3 + nint
-        for j in range(3):
-            sl = slice(o + 2 * j, o + 2 * j + 2)
-            new[sl, sl] = fa
-            new[sl, :] += np.outer(fb[:, 0], raw[j])
-            new[j, o + 2 * j] = 1.0  # u+ = filter output (first state)
-    else:
-        new[:3] = raw
-    if nint:
-        new[3:6, 3:6] = np.eye(3)
-        new[3:6, n:n + 3] = dt * np.eye(3)
+
+    def step(x: Array, y: Array) -> Array:
+        e, om = y[:3], y[3:]
+        k = 3
+        raw = -kp @ e - kr @ om
+        new = np.zeros(n)
+        if nint:
+            raw = raw - ki @ x[k:k + 3]
+            new[k:k + 3] = x[k:k + 3] + dt * e
+            k += 3
+        vcmd = raw
+        if nlp:
+            lp = x[k:k + 6].reshape(3, 2)
+            lp_new = lp @ fa.T + np.outer(raw, fb[:, 0])
+            new[k:k + 6] = lp_new.ravel()
+            vcmd = lp_new[:, 0]
+            k += 6
+        w = vcmd
+        if inverse is not None:
+            gdt, a1, a0 = inverse
+            v1, v2 = x[k:k + 3], x[k + 3:k + 6]
+            w = (vcmd + a1 * v1 + a0 * v2) / gdt
+            new[k:k + 3] = vcmd
+            new[k + 3:k + 6] = v1
+        new[:3] = w
+        return new
+
+    a = np.column_stack([step(col, np.zeros(6)) for col in np.eye(n)])
+    b = np.column_stack([step(np.zeros(n), col) for col in np.eye(6)])
     c = np.zeros((3, n))
     c[:, :3] = np.eye(3)
-    return DiscreteController(new[:, :n], new[:, n:], c, np.zeros((3, 6)), dt, "wheels",
-                              "wheel")
+    return DiscreteController(a, b, c, np.zeros((3, 6)), dt, "wheels", "wheel")
 
 
 def _flex_damping(ev: NDArray[np.complex128], dt: float, fmin_hz: float) -> float:
@@ -149,17 +194,23 @@ def _flex_damping(ev: NDArray[np.complex128], dt: float, fmin_hz: float) -> floa
     return float(np.min(-s[flex].real / np.abs(s[flex])))
 
 
-def lac_damping_curve(dm: DesignModel, desc: SpacecraftDescription, inertia: Array,
+def lac_damping_curve(dms: Sequence[DesignModel], desc: SpacecraftDescription, inertia: Array,
                       w: LacHacWeights, pitch_gains: tuple[float, float]
                       ) -> tuple[Array, Array]:
-    """Smallest flexible-pole damping ratio of the LAC-only design loop per ``beta`` [1/s]."""
+    """Smallest flexible-pole damping ratio of the LAC-only design loops per ``beta`` [1/s].
+
+    The minimum is over the design models ``dms`` (e.g. the modal-frequency range).
+    """
     betas = np.logspace(math.log10(w.beta_range[0]), math.log10(w.beta_range[1]), w.n_beta)
-    act = actuator_matrices(desc, "wheels", dm.dt)
+    dt = dms[0].dt
+    act = actuator_matrices(desc, "wheels", dt)
+    inv = wheel_loop_inverse(desc, dt) if w.invert_speed_loop else None
     out = []
     for beta in betas:
-        ctl = lac_hac_controller(beta * inertia, np.zeros(3), np.zeros(3), dm.dt, w.lowpass_hz)
-        lm = assemble_loop(dm.A, dm.B, dm.C, act, ctl, pitch_gains)
-        out.append(_flex_damping(lm.eigenvalues(), dm.dt, w.flex_min_hz))
+        ctl = lac_hac_controller(beta * inertia, np.zeros(3), np.zeros(3), dt, w.lowpass_hz, inv)
+        vals = [_flex_damping(assemble_loop(dm.A, dm.B, dm.C, act, ctl, pitch_gains)
+                              .eigenvalues(), dt, w.flex_min_hz) for dm in dms]
+        out.append(min(vals))
     return betas, np.asarray(out)
 
 
@@ -176,12 +227,14 @@ def design(
     w = weights or LacHacWeights()
     desc, full, gamma = design_inputs(model_or_desc, req)
     dt = req.control_period_s
-    dm = design_model(desc, gamma, w.n_modes, dt)
     inertia = np.diag(_rigid_inertia(desc, gamma)).copy()  # body-axis inertias [kg m^2]
     pf = desc.pitch_filter
     if pf is None:
         raise ParameterError("pitch_filter", None, "section is missing", show_value=False)
-    betas, damp = lac_damping_curve(dm, desc, inertia, w, (pf.K1, pf.K2))
+    dms = [design_model(desc, gamma, w.n_modes, dt, frequency_scale=f,
+                        damping_scale=w.robust_damping_scale)
+           for f in w.robust_frequency_scales]
+    betas, damp = lac_damping_curve(dms, desc, inertia, w, (pf.K1, pf.K2))
     if w.beta is not None:
         beta = float(w.beta)
     else:
@@ -189,15 +242,20 @@ def design(
         if not ok[0]:
             raise ParameterError("wheel.beta_range", w.beta_range, "no stabilising LAC gain")
         beta = float(betas[np.flatnonzero(ok)[-1]])
-    s1 = min(w.hac_bandwidth_rad_s, beta / 2.0)
+    wn = beta / (2.0 * w.hac_damping)
     kr = beta * inertia
-    kp = inertia * s1 * (beta - s1)
-    ki = w.ki_rel * kp * s1
-    ctl = lac_hac_controller(kr, kp, ki, dt, w.lowpass_hz)
+    kp = inertia * wn**2
+    ki = w.ki_rel * kp * wn
+    ctl = lac_hac_controller(kr, kp, ki, dt, w.lowpass_hz,
+                             wheel_loop_inverse(desc, dt) if w.invert_speed_loop else None)
     gains = {"K_rate": kr, "K_p": kp, "K_i": ki}
     params = {"beta_1_s": beta, "lac_beta_grid": betas.tolist(),
               "lac_min_flex_damping": [None if not np.isfinite(x) else float(x) for x in damp],
-              "hac_bandwidth_rad_s": s1, "lowpass_hz": w.lowpass_hz, "ki_rel": w.ki_rel,
+              "hac_natural_frequency_rad_s": wn, "hac_damping": w.hac_damping,
+              "lowpass_hz": w.lowpass_hz, "ki_rel": w.ki_rel,
+              "invert_speed_loop": w.invert_speed_loop,
+              "robust_frequency_scales": list(w.robust_frequency_scales),
+              "robust_damping_scale": w.robust_damping_scale,
               "n_modes": w.n_modes,
               "axis_inertia_kg_m2": inertia.tolist()}
     rec = analyse_design("wheel", ctl, full, req, gains, params, analyse=analyse, loci=loci)

@@ -74,7 +74,8 @@ class DesignModel:
 
 
 def design_model(desc: SpacecraftDescription, gamma_rad: float, n_modes: int, dt: float,
-                 torque_map: Array | None = None, min_damping: float = 0.0) -> DesignModel:
+                 torque_map: Array | None = None, min_damping: float = 0.0,
+                 frequency_scale: float = 1.0, damping_scale: float = 1.0) -> DesignModel:
     """Reduced model with ``n_modes`` antisymmetric modes, ZOH at ``dt`` (module docstring).
 
     Parameters
@@ -103,8 +104,12 @@ def design_model(desc: SpacecraftDescription, gamma_rad: float, n_modes: int, dt
     zmin = v.nonnegative("min_damping", min_damping)
     om = np.sqrt(np.diag(red.K)[3:3 + n_modes])
     zeta = np.diag(red.D)[3:3 + n_modes] / (2.0 * np.where(om > 0, om, 1.0))
-    dd[3:, 3:] = np.diag(2.0 * np.maximum(zeta, zmin) * om)
-    kk = red.K[np.ix_(keep, keep)]
+    fsc = v.positive("frequency_scale", frequency_scale)
+    zsc = v.positive("damping_scale", damping_scale)
+    om = om * fsc
+    kk = red.K[np.ix_(keep, keep)].copy()
+    kk[3:, 3:] = np.diag(om**2)
+    dd[3:, 3:] = np.diag(2.0 * np.maximum(zeta * zsc, zmin) * om)
     tm = np.eye(3) if torque_map is None else v.matrix_shape("torque_map", torque_map, (3, 3))
     bt = red.B_t[keep] @ tm
     nd = mm.shape[0]
