@@ -387,3 +387,10 @@ def test_step_disturbance_momentum_grows_linearly() -> None:
     t = df["t_s"].to_numpy()
     want = np.outer(np.clip(t - 5.1234, 0.0, None), tq)
     np.testing.assert_allclose(h - h[0], want, rtol=1e-10, atol=1e-14)
+
+
+def test_summary_marks_runs_without_settled_samples() -> None:
+    sc = Scenario(duration_s=20.0)
+    setup = make_setup(sc)
+    s = summary(run_closed_loop(setup, make_controller("pd", setup), Exact()))
+    assert s["settled_samples"] == 0 and s["max_abs_attitude_error_settled_deg"] == [0.0] * 3

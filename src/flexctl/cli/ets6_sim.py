@@ -109,7 +109,9 @@ def _run(args: argparse.Namespace) -> int:
         dump_json(summ)
     else:
         att = ", ".join(f"{a:+.4f}" for a in summ["final_attitude_deg"])
-        err = ", ".join(f"{a:.4f}" for a in summ["max_abs_attitude_error_settled_deg"])
+        settled = summ["max_abs_attitude_error_settled_deg"]
+        err = "n/a (no sample 150 s after a command change)" if not summ[
+            "settled_samples"] else ", ".join(f"{a:.4f}" for a in settled)
         print(f"ETS-VI {args.mode} / {args.integrator}: {summ['sim_time_s']:.0f} s simulated in "
               f"{wall:.2f} s ({summ['real_time_factor']:.0f}x real time)")
         print(f"  final attitude [deg]: {att}")

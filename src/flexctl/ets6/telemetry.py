@@ -154,7 +154,8 @@ def summary(tel: Telemetry, run: int = 0, count_s: float = 0.001) -> dict[str, A
 
     ``max_abs_attitude_error_deg`` is ``max |attitude - command|`` over the whole run (it includes
     the transient after each command step); ``max_abs_attitude_error_settled_deg`` leaves out the
-    first 150 s after each change of the command.
+    first 150 s after each change of the command; it reads 0.0 when no sample is left (runs
+    shorter than 150 s), which ``settled_samples`` (the number of samples it covers) shows.
     """
     df = tel.frame(run)
     att = df[[f"{a}_deg" for a in _AX]].to_numpy()
@@ -175,6 +176,7 @@ def summary(tel: Telemetry, run: int = 0, count_s: float = 0.001) -> dict[str, A
         "max_abs_attitude_error_settled_deg": (
             err[settled].max(axis=0).tolist() if settled.any() else [0.0, 0.0, 0.0]
         ),
+        "settled_samples": int(settled.sum()),
         "rms_attitude_error_deg": np.sqrt(np.mean(err**2, axis=0)).tolist(),
         "thruster_on_time_s": float(counts[:-1].sum() * count_s),
         "thruster_counts_total": counts[:-1].sum(axis=0).astype(int).tolist(),
