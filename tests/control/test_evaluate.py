@@ -82,3 +82,22 @@ def test_limit_cycle_of_a_sine():
     assert lc["amplitude_deg"] == pytest.approx(0.003, rel=1e-3)
     assert lc["period_s"] == pytest.approx(40.0, rel=1e-2)
     assert lc["fft_period_s"] == pytest.approx(40.0, rel=0.05)
+
+
+def test_gamma_sweep_at_the_design_angle_equals_the_record():
+    from flexctl.control import freqshape
+    from flexctl.control.evaluate import gamma_sweep
+    from flexctl.spacecraft import ets6_description
+
+    _, rec = freqshape.design(ets6_description(), loci=False)
+    out = gamma_sweep("freqshape", [180.0, 90.0])
+    assert out[0]["spectral_radius"] == pytest.approx(rec.spectral_radius, abs=1e-12)
+    assert out[1]["gamma_deg"] == 90.0 and out[1]["spectral_radius"] < 1.0
+
+
+def test_float32_controller_close_to_float64():
+    from flexctl.control.evaluate import precision_comparison
+
+    out = precision_comparison("wheel", duration_s=120.0)
+    for ax in ("roll", "pitch", "yaw"):
+        assert 0.0 <= out[f"max_attitude_diff_deg_{ax}"] < 1e-3
