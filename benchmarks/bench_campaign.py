@@ -237,7 +237,7 @@ def main() -> None:
     ap.add_argument("--skip-one-worker", action="store_true", help="ETS-VI: 2 workers only")
     ap.add_argument("--ets6-runs", type=int, default=250)
     ap.add_argument("--duration", type=float, default=2500.0)
-    ap.add_argument("--mode", default="pd")
+    ap.add_argument("--mode", default="lqg")
     ap.add_argument("--chunk", type=int, default=125)
     ap.add_argument("--ets6-single-runs", type=int, default=2)
     ap.add_argument("--ets6-proc-runs", type=int, default=2)
