@@ -240,6 +240,13 @@ def test_pitch_reference_at_orbit_rate() -> None:
     # the satellite turns with the orbit frame: its inertial pitch rate settles at the orbit rate
     late = df["pitch_rate_deg_s"].to_numpy()[-400:]
     assert abs(late.mean() - w_deg) < 0.05 * w_deg
+    # and it tracks the rotating command (the PD gets the command rate): no ramp lag
+    err = (df["pitch_deg"] - df["pitch_cmd_deg"]).to_numpy()[-400:-1]  # before the 600 s step
+    assert np.abs(err).max() < 0.02  # a ramp lag would be 2 zeta / wn * rate = 0.15 deg
+    # the RIGA reads the inertial rate, so its bias relative to the orbit frame is one orbit
+    # rate, which the filter (started at that bias) removes: estimate = inertial rate
+    est = (df["pitch_rate_est_deg_s"] - df["pitch_rate_deg_s"]).to_numpy()[-400:]
+    assert abs(est.mean()) < 0.05 * w_deg
 
 
 def test_dynamics_rate_log_matches_control_rate_log() -> None:

@@ -225,6 +225,9 @@ class _Loop:
         if sc.pitch_orbit_reference:
             t = np.arange(sc.n_cycles + 1) * self.period_s
             self.cmd_table[:, 1] += setup.sensors.orbit_rate_rad_s * t
+        self.cmd_rate: FloatArray | None = None
+        if sc.pitch_orbit_reference:
+            self.cmd_rate = np.tile([0.0, setup.sensors.orbit_rate_rad_s, 0.0], (n, 1))
         self.cmd_new = np.concatenate(
             [[True], np.any(np.diff(self.cmd_table, axis=0) != 0.0, axis=1)])
 
@@ -253,16 +256,18 @@ class _Loop:
         pacc = x @ ep.pacc_from_x + self.u_end @ ep.pacc_from_u
         sens = setup.sensors
         iru = measure_iru(att[:, 0::2], rate[:, 0::2], sens)  # roll and yaw
-        pitch_true = att[:, 1]
-        if setup.scenario.pitch_orbit_reference:
-            pitch_true = pitch_true - sens.orbit_rate_rad_s * t_s
-        pm = measure_pitch(pitch_true, rate[:, 1], self.noise[k], sens)
+        orbit_ref = setup.scenario.pitch_orbit_reference
+        w_o = sens.orbit_rate_rad_s
+        # the sensors see pitch relative to the orbit frame; the RIGA reads the inertial rate,
+        # i.e. the relative rate plus the orbit rate (the bias the kernel adds)
+        pitch_rel = att[:, 1] - w_o * t_s if orbit_ref else att[:, 1]
+        rate_rel = rate[:, 1] - w_o if orbit_ref else rate[:, 1]
+        pm = measure_pitch(pitch_rel, rate_rel, self.noise[k], sens)
         if self.filt is None:
             self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
         self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
-        pitch_est = self.filt.angle
-        if setup.scenario.pitch_orbit_reference:
-            pitch_est = pitch_est + sens.orbit_rate_rad_s * t_s
+        pitch_est = self.filt.angle + w_o * t_s if orbit_ref else self.filt.angle
+        pitch_rate_est = self.filt.rate + w_o if orbit_ref else self.filt.rate
         wheels_idle = not (self.wheel_speed.any() or self.momentum_cmd.any())
         if wheels_idle and not self.angle_inc.any():  # no rotation: no pulses (same result)
             pulses = np.zeros((n, 4), dtype=np.int64)
@@ -276,7 +281,7 @@ class _Loop:
             self.command.setflags(write=False)  # shared by the cycles with the same command
         command = self.command
         att_m = np.column_stack((iru.angle[:, 0], pitch_est, iru.angle[:, 1]))
-        rate_m = np.column_stack((iru.rate[:, 0], self.filt.rate, iru.rate[:, 1]))
+        rate_m = np.column_stack((iru.rate[:, 0], pitch_rate_est, iru.rate[:, 1]))
         meas = Measurements(
             t_s=t_s,
             attitude_rad=att_m,
@@ -286,6 +291,7 @@ class _Loop:
             riga_rate_rad_s=pm.rate,
             pacc_m_s2=pacc,
             wheel_speed_rad_s=measured_speed,
+            command_rate_rad_s=self.cmd_rate,
         )
         cmds, self.cstate = self.controller.step(self.cstate, meas)
         torque_log = np.zeros((n, 3))
@@ -310,7 +316,7 @@ class _Loop:
         self.tel.record(
             k, x=x, command=command, torque_cmd=torque_log, counts=counts,
             wheel_speed=self.wheel_speed, pulses=pulses, pitch_est=pitch_est,
-            pitch_rate_est=self.filt.rate, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
+            pitch_rate_est=pitch_rate_est, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
             momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ self.wheel_h,
         )
         if self.fine_step is not None:

@@ -49,6 +49,9 @@ class Measurements:
         Paddle accelerometers [m/s^2].
     wheel_speed_rad_s : ndarray, shape (N, 4)
         Tachometer wheel speeds [rad/s].
+    command_rate_rad_s : ndarray, shape (N, 3), or None
+        Rate of the attitude command [rad/s] (the orbit rate on pitch when the pitch reference
+        rotates); None: piecewise-constant commands (zero rate).
     """
 
     t_s: float
@@ -59,6 +62,7 @@ class Measurements:
     riga_rate_rad_s: FloatArray
     pacc_m_s2: FloatArray
     wheel_speed_rad_s: FloatArray
+    command_rate_rad_s: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,7 +97,8 @@ class Controller(Protocol):
 class PDController:
     """Proportional-derivative attitude control about each body axis.
 
-    ``T = -kp * (theta - theta_cmd) - kd * rate`` per axis, sent to the thrusters or the wheels.
+    ``T = -kp * (theta - theta_cmd) - kd * (rate - rate_cmd)`` per axis (``rate_cmd`` = 0 unless
+    the measurements carry a command rate), sent to the thrusters or the wheels.
 
     Parameters
     ----------
@@ -157,7 +162,10 @@ class PDController:
         dt = self._kp.dtype
         kp, kd = self._kp, self._kd
         err = meas.attitude_rad.astype(dt) - meas.command_rad.astype(dt)
-        torque = (-(kp * err) - kd * meas.rate_rad_s.astype(dt)).astype(np.float64)
+        rate = meas.rate_rad_s.astype(dt)
+        if meas.command_rate_rad_s is not None:
+            rate = rate - meas.command_rate_rad_s.astype(dt)
+        torque = (-(kp * err) - kd * rate).astype(np.float64)
         if self.actuator == "thrusters":
             return Commands(thruster_torque_nm=torque), None
         return Commands(wheel_torque_nm=torque), None
