@@ -84,6 +84,25 @@ def test_gain_slider_moves_the_poles_to_the_library_values(
     page.close()
 
 
+def test_robustness_overlay_worst_case_matches_python_control(
+    designer_server: DesignerServer, browser_context: Any
+) -> None:
+    page = open_designer(browser_context, designer_server.url)
+    page.locator("#robust-summary").first.wait_for(timeout=30000)  # computed after the views
+    k = gain(page)
+    gains = _balloon_gains(page)
+    worst = []
+    for f in np.linspace(0.8, 1.2, 5):  # swing frequency x f  <=>  I_G / f^2
+        p = preset("30cm").replace(I_G=200.0 / f**2)
+        cl = model.closed_loop(p, kc=k, compensator=Compensator(*gains), form="simplified")
+        poles = control.poles(cl)
+        worst.append(np.min(-poles.real / np.abs(poles)))
+    assert attr(page, "#robust-summary", "data-worst-zeta") == pytest.approx(min(worst), abs=1e-8)
+    f_worst = float(np.linspace(0.8, 1.2, 5)[int(np.argmin(worst))])
+    assert attr(page, "#robust-summary", "data-worst-factor") == pytest.approx(f_worst)
+    page.close()
+
+
 def test_dragging_a_compensator_zero_changes_locus_and_step(
     designer_server: DesignerServer, browser_context: Any
 ) -> None:

@@ -13,6 +13,7 @@ Values the browser tests read are rendered into DOM elements with stable ids / c
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import html
 import io
@@ -224,6 +225,18 @@ def _comp_list(state: DesignState) -> str:
     return '<ul id="comp-roots" style="font-size:12px">' + "".join(items) + "</ul>"
 
 
+_EXECUTOR: list[concurrent.futures.ThreadPoolExecutor] = []
+
+
+def _overlay_executor() -> concurrent.futures.ThreadPoolExecutor:
+    """One worker thread for the overlays of all sessions (stale requests return at once)."""
+    if not _EXECUTOR:
+        _EXECUTOR.append(
+            concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="overlay")
+        )
+    return _EXECUTOR[0]
+
+
 def _loop_identity(loop: LoopSpec) -> tuple[Any, ...]:
     """The loop without its parameter overrides: a change here needs other widgets."""
     return (loop.kind, loop.expression, loop.axis, loop.form, loop.preset, loop.num, loop.den)
@@ -239,6 +252,7 @@ class DesignerApp:
     """
 
     def __init__(self, loop: LoopSpec) -> None:
+        self._doc = pn.state.curdoc  # the session's document (None without a server)
         self.state = initial_state(loop)
         self.views: ViewData = compute_views(self.state)
         self.sources = make_sources()
@@ -283,7 +297,7 @@ class DesignerApp:
     def _later(self, fn: Any) -> None:
         """Run ``fn`` on the next tick of the session's event loop (it then holds the document
         lock, which Panel widget callbacks do not always have); at once without a server."""
-        doc = pn.state.curdoc
+        doc = self._doc
         if doc is not None and doc.session_context is not None:
             doc.add_next_tick_callback(fn)
         else:
@@ -304,17 +318,33 @@ class DesignerApp:
             self._overlay_pending = self.state.robustness.parameter is not None
         self._push(reset_ranges)
         if self._overlay_pending:
-            doc = pn.state.curdoc
-            if doc is not None and doc.session_context is not None:
-                revision = self.state.revision
-                doc.add_next_tick_callback(lambda: self._finish_overlay(revision))
-            else:
-                self._finish_overlay(self.state.revision)
+            self._start_overlay(self.state)
 
-    def _finish_overlay(self, revision: int) -> None:
-        if revision != self.state.revision or not self._overlay_pending:
-            return  # a newer edit has its own overlay step queued
-        branches, summary = compute_overlay(self.state)
+    def _start_overlay(self, state: DesignState) -> None:
+        """Compute the robustness overlay of ``state``: in a worker thread when served (it can
+        take seconds and must not block the server), at once otherwise."""
+        doc = self._doc
+        if doc is None or doc.session_context is None:
+            self._apply_overlay(state.revision, *compute_overlay(state))
+            return
+
+        def work() -> None:
+            if state.revision != self.state.revision:
+                return  # stale: a newer edit queued its own overlay
+            try:
+                branches, summary = compute_overlay(state)
+            except Exception:  # noqa: BLE001 - the page keeps its main views
+                _log.exception("designer: robustness overlay failed")
+                return
+            doc.add_next_tick_callback(
+                lambda: self._apply_overlay(state.revision, branches, summary)
+            )
+
+        _overlay_executor().submit(work)
+
+    def _apply_overlay(self, revision: int, branches: Any, summary: Any) -> None:
+        if revision != self.state.revision:
+            return
         self.views = dataclasses.replace(self.views, robust_branches=branches, robust=summary)
         self._overlay_pending = False
         self._push(False)
@@ -624,7 +654,7 @@ class DesignerApp:
         parameter = state.robustness.parameter or "swing_frequency"
         spread = state.robustness.spread
         self.tune_pane.object = '<span id="tune-status" data-state="running">tuning...</span>'
-        doc = pn.state.curdoc
+        doc = self._doc
         served = doc is not None and doc.session_context is not None
 
         def work() -> None:
