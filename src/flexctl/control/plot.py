@@ -13,27 +13,38 @@ __all__ = ["locus_plot", "bode_plot", "save_record_figures"]
 
 
 def locus_plot(rec: DesignRecord, ax: Any = None) -> Any:
-    """z-plane root loci (gain 0..2 on each axis' command) with the unit circle."""
+    """Root loci (gain 0..2 on each axis' command) in the s-plane equivalent ``ln(z) / dt``.
+
+    Two panels: the rigid-body / low-frequency region and a zoom on the flexible modes near the
+    imaginary axis (where a destabilised mode would cross). Dots mark the design gain 1.
+    """
     import matplotlib.pyplot as plt
 
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6.0, 6.0))
-    th = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(np.cos(th), np.sin(th), "k:", lw=0.8)
-    for (name, data), col in zip(rec.loci.items(), ("tab:blue", "tab:orange", "tab:green"),
-                                 strict=False):
-        r = data.roots
-        for j in range(r.shape[1]):
-            ax.plot(r[:, j].real, r[:, j].imag, "-", color=col, lw=0.8,
-                    label=name if j == 0 else None)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    dt = rec.controller.dt
+    cols = {"roll": "tab:blue", "pitch": "tab:orange", "yaw": "tab:green"}
+    for name, data in rec.loci.items():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sr = np.log(data.roots.astype(complex)) / dt
         i1 = int(np.argmin(np.abs(data.params - 1.0)))
-        ax.plot(r[i1].real, r[i1].imag, ".", color=col, ms=4)
-    ax.set_xlabel("Re z")
-    ax.set_ylabel("Im z")
-    ax.set_aspect("equal")
-    ax.set_title(f"{rec.mode}: closed-loop roots vs loop gain (0..2), dots at 1")
-    ax.legend(loc="lower left")
-    return ax
+        for a in (a1, a2):
+            for j in range(sr.shape[1]):
+                a.plot(sr[:, j].real, sr[:, j].imag, "-", color=cols.get(name, "k"), lw=0.8,
+                       label=name if j == 0 and a is a1 else None)
+            a.plot(sr[i1].real, sr[i1].imag, ".", color=cols.get(name, "k"), ms=4)
+    a1.set_xlim(-0.15, 0.01)
+    a1.set_ylim(-0.01, 0.12)
+    a1.set_title(f"{rec.mode}: low-frequency roots (rad/s)")
+    a2.set_xlim(-0.06, 0.01)
+    a2.set_ylim(0.0, 2 * np.pi * 2.0)
+    a2.set_title("flexible modes, zoom on Re s ~ 0")
+    for a in (a1, a2):
+        a.axvline(0.0, color="k", lw=0.6)
+        a.set_xlabel("Re s [1/s]")
+        a.set_ylabel("Im s [rad/s]")
+    a1.legend(loc="upper left")
+    fig.tight_layout()
+    return fig
 
 
 def bode_plot(rec: DesignRecord) -> Any:
@@ -59,10 +70,10 @@ def save_record_figures(rec: DesignRecord, out: Path) -> list[Path]:
 
     files = []
     if rec.loci:
-        ax = locus_plot(rec)
+        fig = locus_plot(rec)
         p = out / f"{rec.mode}_locus.png"
-        ax.figure.savefig(p, dpi=110)
-        plt.close(ax.figure)
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
         files.append(p)
     if rec.bode:
         fig = bode_plot(rec)
