@@ -57,3 +57,16 @@ def test_reference_run_2500_s(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert max(doc["max_abs_attitude_error_settled_deg"]) < 0.05
     for name in ("attitude", "rates", "torque", "actuators"):
         assert (tmp_path / f"{name}.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_compare_writes_csv_and_html(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import pandas as pd
+
+    rc = main(["ets6", "compare", "--duration", "300", "--out", str(tmp_path)])
+    assert rc == 0
+    table = pd.read_csv(tmp_path / "compare.csv")
+    assert len(table) == 9 and set(table["mode"]) == {"lqg", "freqshape", "wheel"}
+    assert (table.loc[table["mode"] == "wheel", "thruster_on_time_s"] == 0.0).all()
+    assert (table.loc[table["mode"] != "wheel", "peak_wheel_speed_rpm"] == 0.0).all()
+    assert "<table" in (tmp_path / "compare.html").read_text()
