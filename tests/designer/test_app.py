@@ -6,6 +6,7 @@ import json
 
 import control
 import numpy as np
+import param
 import pytest
 
 from flexctl.designer.app import DesignerApp
@@ -93,3 +94,33 @@ def test_robust_tuner_button_applies_the_tuner_result() -> None:
     k = app.views.balloon_gains
     assert k is not None
     np.testing.assert_allclose(k, ref.compensator.as_tuple(), rtol=1e-9)
+
+
+def test_plant_slider_requirements_and_overlay_widgets() -> None:
+    from flexctl.balloon import model, preset
+
+    app = DesignerApp(LoopSpec(kind="balloon"))
+    slider = next(s for s in app.param_sliders if s.label == "I_T")
+    with param.edit_constant(slider):  # what the browser sets on release
+        slider.value_throttled = 15.0
+    assert dict(app.state.loop.params) == {"I_T": 15.0}
+    k1, k2, k3 = app.views.balloon_gains
+    from flexctl.balloon import Compensator
+
+    cl = model.closed_loop(preset("30cm").replace(I_T=15.0), kc=app.state.gain,
+                           compensator=Compensator(k1, k2, k3), form="simplified")
+    ref = control.poles(cl)
+    got = app.views.closed_loop_poles
+    for p in ref:
+        assert np.min(np.abs(got - p)) < 1e-7 * max(1.0, abs(p))
+    z, t, w = app.req_inputs
+    z.value, t.value, w.value = "0.3", "20", "0.5"
+    app.req_apply.clicks += 1
+    assert app.state.requirements.zeta_min == 0.3 and len(app.sources["regions"].data["xs"]) == 4
+    assert "requirements violated" in app.status_pane.object  # the swing pair has zeta < 0.3
+    app.rob_select.value = "l"
+    app.rob_spread.value = "0.1"
+    app.rob_apply.clicks += 1
+    assert app.views.robust is not None and app.views.robust.parameter == "l"
+    assert app.views.robust.factors[0] == pytest.approx(0.9)
+    assert len(app.sources["robust"].data["xs"]) == 5 * len(app.views.branches)

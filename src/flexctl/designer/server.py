@@ -53,7 +53,8 @@ def serve(
     port : int
         TCP port, 1..65535 (0: any free port).
     host : str
-        Address to bind; 127.0.0.1 unless the user asks for another.
+        Address to bind; 127.0.0.1 unless the user asks for another (then websocket
+        connections are accepted from any origin on that port).
     show : bool
         Open a browser tab.
     start : bool
@@ -71,7 +72,12 @@ def serve(
         raise ParameterError("--port", port, "must be an integer in 0..65535")
     if not host or any(c.isspace() for c in host):
         raise ParameterError("--host", host, "must be a host name or address")
-    origins = [f"{host}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+    if host in ("127.0.0.1", "localhost"):
+        origins = ["localhost", "127.0.0.1"]  # any port (the chosen one may be 0: any free)
+    else:
+        # the user asked for another interface (e.g. 0.0.0.0): the page is then reached under
+        # names we cannot know here, so accept any origin
+        origins = ["*"]
     server = pn.serve(
         {APP_PATH: make_app_factory(spec)},
         port=port,
