@@ -6,6 +6,9 @@
 * the client (``flexctl campaign run``) SIGKILLed mid-campaign, then ``--resume``: the final
   dataset equals an uninterrupted run's;
 * an invalid spec fails with exit code 2 before any run (no campaign folder is created).
+
+The two kill tests take 10-30 s and are marked slow (``make test-slow``); the external-cluster
+comparison (about 8 s, cluster start-up included) runs in the default suite.
 """
 
 from __future__ import annotations
@@ -146,7 +149,6 @@ def _wait_chunks(directory: Path, at_least: int, timeout: float = 60.0) -> int:
     raise TimeoutError(f"{directory}: fewer than {at_least} chunks after {timeout} s")
 
 
-@pytest.mark.slow
 def test_external_cluster_equals_embedded(
     external_cluster: ExternalCluster, embedded_run: Path, make_spec: Callable, tmp_path: Path
 ) -> None:
