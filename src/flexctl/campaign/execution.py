@@ -225,18 +225,27 @@ def run_campaign(
         raise ParameterError("--workers", workers, "must be an integer >= 1")
     plan = plan_runs(spec)
     check_runs(spec, plan)
+    store: CampaignStore | None = None
     if resume:
         store = CampaignStore.resume(out, spec)
+        pending = store.pending_chunks()
+        done0 = store.done_runs()
     else:
-        store = CampaignStore.create(out, spec, spec_text)
-    pending = store.pending_chunks()
-    done0 = store.done_runs()
+        CampaignStore.check_new(out)
+        pending = list(range(spec.n_chunks))
+        done0 = 0
     executed = 0
-    if pending:
-        from distributed import as_completed
-        from tqdm import tqdm
+    if not pending:
+        return CampaignRun(Path(out), spec.runs, 0, time.perf_counter() - t0)
+    from distributed import as_completed
+    from tqdm import tqdm
 
-        client, cluster = _make_client(scheduler, workers)
+    # connect (or start the embedded cluster) before creating the folder, so that a scheduler
+    # that cannot be reached leaves nothing behind
+    client, cluster = _make_client(scheduler, workers)
+    try:
+        if store is None:
+            store = CampaignStore.create(out, spec, spec_text)
         bar = tqdm(
             total=spec.runs,
             initial=done0,
@@ -275,9 +284,10 @@ def run_campaign(
                 fut.release()
         finally:
             bar.close()
-            client.close()
-            if cluster is not None:
-                cluster.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
     return CampaignRun(Path(out), spec.runs, executed, time.perf_counter() - t0)
 
 

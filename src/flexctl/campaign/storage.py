@@ -149,14 +149,20 @@ class CampaignStore:
     manifest: dict[str, Any]
 
     # -- construction ---------------------------------------------------------------------------
-    @classmethod
-    def create(cls, directory: str | Path, spec: CampaignSpec, spec_text: str) -> CampaignStore:
-        """Start a new campaign in ``directory`` (which must not already hold one)."""
+    @staticmethod
+    def check_new(directory: str | Path) -> None:
+        """Raise :class:`ParameterError` if ``directory`` already holds a campaign."""
         d = Path(directory)
         if (d / _MANIFEST).exists():
             raise ParameterError(
                 "--out", str(d), "already holds a campaign (use --resume to continue it)"
             )
+
+    @classmethod
+    def create(cls, directory: str | Path, spec: CampaignSpec, spec_text: str) -> CampaignStore:
+        """Start a new campaign in ``directory`` (which must not already hold one)."""
+        d = Path(directory)
+        cls.check_new(d)
         try:
             (d / "runs").mkdir(parents=True, exist_ok=True)
             (d / "series").mkdir(parents=True, exist_ok=True)
