@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
+# The models are small (<= 40 states): BLAS threads only add overhead on a 2-core machine.
+OPENBLAS_NUM_THREADS ?= 1
+OMP_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS OMP_NUM_THREADS
 
 .PHONY: demo test test-slow lint bench clean
 
@@ -21,7 +25,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 # Main job: the analysis report(s), written into $(OUT)/
 demo: $(VENV)/.installed
 	$(BIN)/flexctl balloon analyze --out $(OUT)/balloon
-	OPENBLAS_NUM_THREADS=1 $(BIN)/flexctl ets6 simulate --out $(OUT)/ets6
+	$(BIN)/flexctl ets6 simulate --out $(OUT)/ets6
 
 # Lint, type-check and the default (fast) test suite
 test: $(VENV)/.installed-dev
