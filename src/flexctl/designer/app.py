@@ -254,13 +254,13 @@ class DesignerApp:
     def __init__(self, loop: LoopSpec) -> None:
         self._doc = pn.state.curdoc  # the session's document (None without a server)
         self.state = initial_state(loop)
-        self.views: ViewData = compute_views(self.state)
+        self.views: ViewData = compute_views(self.state, overlay=False)
         self.sources = make_sources()
         self._syncing = False
         self._overlay_pending = False
         self._pending_moves: dict[tuple[str, int], MoveRoot] = {}
         self._build()
-        self.refresh(reset_ranges=True)
+        self.refresh(reset_ranges=True, views=self.views)
 
     # ---- edits --------------------------------------------------------------------------
     def apply(self, edit: Edit) -> None:
@@ -269,6 +269,10 @@ class DesignerApp:
 
     def _set_state(self, new: DesignState) -> None:
         old = self.state
+        if new.error is not None and new.revision == old.revision:
+            self.state = new  # refused edit: same design, the views stay, the message shows
+            self.refresh()
+            return
         try:
             views = compute_views(new, overlay=False)
         except Exception as exc:  # noqa: BLE001 - a bug must not take the session down
@@ -283,9 +287,9 @@ class DesignerApp:
             self.views = views
             self._build()  # other widgets (balloon gains, parameter sliders) for the new loop
             self.layout.objects = list(self._layout.objects)
-            self.refresh(reset_ranges=True)
+            self.refresh(reset_ranges=True, views=views)
         else:
-            self.refresh(reset_ranges=new.loop != old.loop)
+            self.refresh(reset_ranges=new.loop != old.loop, views=views)
 
     def _show_error(self, message: str) -> None:
         def show() -> None:
@@ -307,14 +311,17 @@ class DesignerApp:
         """Apply an edit coming from a Panel widget (see :meth:`_later`)."""
         self._later(lambda: self.apply(edit))
 
-    def refresh(self, reset_ranges: bool = False) -> None:
-        """Recompute the views and push them into the page.
+    def refresh(self, reset_ranges: bool = False, views: ViewData | None = None) -> None:
+        """Push the views of the current state (``views``, or recomputed when stale) into the
+        page.
 
-        The main views (locus, poles, step, Bode) go first; the robustness overlay follows on
-        the next tick of the server's event loop (at once when there is no server).
+        The main views (locus, poles, step, Bode) go first; the robustness overlay follows from
+        a worker thread (at once when there is no server).
         """
-        if self.state.error is None or self.views.revision != self.state.revision:
-            self.views = compute_views(self.state, overlay=False)
+        if views is None and self.views.revision != self.state.revision:
+            views = compute_views(self.state, overlay=False)
+        if views is not None:
+            self.views = views
             self._overlay_pending = self.state.robustness.parameter is not None
         self._push(reset_ranges)
         if self._overlay_pending:
