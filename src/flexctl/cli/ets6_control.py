@@ -5,13 +5,16 @@
 and prints the requirement results (or the record as JSON).
 
 ``compare [--duration S] [--out DIR]`` runs the three modes (scenario run, impulse runs) and
-writes the comparison table as ``compare.csv`` and ``compare.html``.
+writes the comparison table as ``compare.csv`` and ``compare.html``; ``--extras`` adds
+``precision.csv`` (float32 vs float64 controller arithmetic) and ``gamma_sweep.csv`` (stability
+and 300 s step performance every 30 deg of paddle angle, controller designed at 180 deg).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from flexctl._validate import positive
 from flexctl.cli._common import add_common_flags, dump_json, ensure_out_dir
@@ -36,6 +39,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--out", default="out/ets6-compare", help="output folder")
     c.add_argument("--json", action="store_true", help="print the table as JSON")
+    c.add_argument("--extras", action="store_true",
+                   help="also float32 vs float64 runs (precision.csv) and a paddle-angle sweep "
+                        "every 30 deg with 300 s runs (gamma_sweep.csv)")
     c.set_defaults(handler=_compare)
 
 
@@ -84,9 +90,32 @@ def _compare(args: argparse.Namespace) -> int:
     table.to_csv(out / "compare.csv", index=False)
     (out / "compare.html").write_text(table.to_html(index=False, float_format=lambda x: f"{x:.4g}"),
                                       encoding="utf-8")
+    if args.extras:
+        _extras(out, d, args.seed)
     if args.json:
         dump_json(table.to_dict(orient="records"))
     else:
         print(table.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
         print(f"wrote compare.csv, compare.html to {out}")
     return 0
+
+
+def _extras(out: Path, duration_s: float, seed: int) -> None:
+    import pandas as pd
+
+    from flexctl.control.evaluate import gamma_sweep, precision_comparison
+
+    prec = [dict(mode=m, **precision_comparison(m, duration_s=duration_s, seed=seed))
+            for m in _MODES]
+    pd.DataFrame(prec).to_csv(out / "precision.csv", index=False)
+    rows = []
+    for m in _MODES:
+        for r in gamma_sweep(m, list(range(0, 360, 30)), performance_s=300.0, seed=seed):
+            flat = {"mode": m, "gamma_deg": r["gamma_deg"],
+                    "spectral_radius": r["spectral_radius"]}
+            for i, ax in enumerate(("roll", "pitch", "yaw")):
+                flat[f"{ax}_settling_time_s"] = r["step_metrics"][ax]["settling_time_s"]
+                flat[f"{ax}_overshoot_pct"] = r["step_metrics"][ax]["overshoot_pct"]
+                flat[f"{ax}_max_abs_error_deg"] = r["max_abs_error_deg"][i]
+            rows.append(flat)
+    pd.DataFrame(rows).to_csv(out / "gamma_sweep.csv", index=False)

@@ -310,20 +310,34 @@ def limit_cycle(frame: pd.DataFrame, axis: str, t_from_s: float) -> dict[str, fl
             "fft_period_s": float(1.0 / f[k])}
 
 
-def gamma_sweep(mode: str, gammas_deg: Sequence[float], requirements: Requirements | None = None
-                ) -> list[dict[str, float]]:
-    """Spectral radius of the full loop at each paddle angle, controller designed at 180 deg."""
+def gamma_sweep(mode: str, gammas_deg: Sequence[float], requirements: Requirements | None = None,
+                *, performance_s: float = 0.0, seed: int = 0) -> list[dict[str, Any]]:
+    """Stability (and performance) at each paddle angle, controller designed at 180 deg.
+
+    Always: the spectral radius of the full linear loop at gamma. With ``performance_s`` > 0,
+    also a nonlinear run of that length at gamma (default command schedule) and its first-step
+    metrics per axis (``"step_metrics"``) and worst |error| over the run [deg].
+    """
     from flexctl.control.controllers import design_mode
     from flexctl.control.record import _radius
-    from flexctl.spacecraft import assemble
+    from flexctl.spacecraft import assemble, ets6_description
 
     req = requirements or Requirements()
-    from flexctl.spacecraft import ets6_description
-
+    v.nonnegative("performance_s", performance_s)
     desc = ets6_description()
     ctl, _ = design_mode(mode, desc, req, analyse=False)
-    out = []
+    out: list[dict[str, Any]] = []
     for g in gammas_deg:
         lm = loop_model(assemble(desc, math.radians(float(g))), ctl)
-        out.append({"gamma_deg": float(g), "spectral_radius": _radius(lm.eigenvalues())})
+        row: dict[str, Any] = {"gamma_deg": float(g),
+                               "spectral_radius": _radius(lm.eigenvalues())}
+        if performance_s > 0:
+            _, tel = run_mode(mode, duration_s=performance_s, seed=seed,
+                              paddle_angle_deg=float(g))
+            fr = tel.frame()
+            row["step_metrics"] = first_step_metrics(fr, req.settle_band_deg)
+            err = np.abs(fr[[f"{a}_deg" for a in AXES]].to_numpy()
+                         - fr[[f"{a}_cmd_deg" for a in AXES]].to_numpy())
+            row["max_abs_error_deg"] = err.max(axis=0).tolist()
+        out.append(row)
     return out
