@@ -109,6 +109,27 @@ def ours(state, edit, sources) -> tuple[float, float, float]:  # noqa: ANN001
     return time.perf_counter() - t0, time.process_time() - c0, t_locus
 
 
+def page(state, edits_: list) -> list[float]:  # noqa: ANN001
+    """Wall time of ``DesignerApp.apply`` (sources, read-outs, widgets; overlay off)."""
+    from flexctl.designer import _analysis
+    from flexctl.designer.app import DesignerApp
+    from flexctl.designer.state import Robustness
+
+    app = DesignerApp(state.loop)
+    base = dataclasses.replace(state, robustness=Robustness(), revision=app.state.revision + 1)
+    out = []
+    for e in edits_:
+        app._set_state(base)
+        if isinstance(e, MoveRoot):
+            _analysis._locus_data.cache_clear()
+            app._set_state(dataclasses.replace(base, revision=base.revision + 1))
+        t0 = time.perf_counter()
+        app.apply(e)
+        out.append(time.perf_counter() - t0)
+        assert app.state.error is None, app.state.error
+    return out
+
+
 def baseline(state, edit) -> float:  # noqa: ANN001
     new = update(state, edit)
     v = compute_views(new, overlay=False)  # only for the grids, outside the timing
@@ -143,7 +164,7 @@ def main() -> None:
     for src in sources.values():
         doc.add_root(src)
     print(f"{'loop (order)':22s} {'edit':10s} {'ours ms':>8s} {'(cpu)':>7s} {'locus':>6s} "
-          f"{'python-control ms':>18s} {'ratio':>6s} {'overlay ms':>11s}")
+          f"{'page':>6s} {'python-control ms':>18s} {'ratio':>6s} {'overlay ms':>11s}")
     worst = 0.0
     for name, state in cases():
         n = order(state)
@@ -155,6 +176,7 @@ def main() -> None:
             cpu_t = [r[1] for r in runs]
             loc_t = [r[2] for r in runs]
             base_t = [baseline(state, e) for e in es]
+            page_t = page(state, es)
             rob = update(update(state, es[-1]), SetRobustness(
                 "swing_frequency" if state.loop.kind == "balloon" else "frequency_scale", 0.2, 5))
             t0 = time.perf_counter()
@@ -163,11 +185,13 @@ def main() -> None:
             mo, mb = statistics.median(ours_t), statistics.median(base_t)
             worst = max(worst, max(ours_t))
             print(f"{name:22s} {kind:10s} {1e3 * mo:8.1f} {1e3 * statistics.median(cpu_t):7.1f} "
-                  f"{1e3 * statistics.median(loc_t):6.1f} {1e3 * mb:18.1f} {mb / mo:6.2f} "
+                  f"{1e3 * statistics.median(loc_t):6.1f} {1e3 * statistics.median(page_t):6.1f} "
+                  f"{1e3 * mb:18.1f} {mb / mo:6.2f} "
                   f"{1e3 * t_ov:11.1f}  (order {n}, max {1e3 * max(ours_t):.1f} ms)")
     print(f"slowest main update (wall): {1e3 * worst:.1f} ms (target < 100 ms)")
     print("medians over the repeats; 'locus' = the root-locus engine alone within 'ours' (0 for "
-          "gain edits: the locus is reused); cpu = process time of ours.")
+          "gain edits: the locus is reused); cpu = process time of ours; page = the same edit "
+          "through DesignerApp.apply (sources + HTML read-outs + widgets, overlay off).")
     print("ratio = python-control time / ours (> 1: ours faster); python-control's locus has no "
           "special points and no at(s); ours includes the Bokeh source update.")
 
