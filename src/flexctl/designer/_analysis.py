@@ -89,7 +89,7 @@ def _sys(num: Poly, den: Poly) -> Any:
     return control.tf(list(num), list(den))
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=32)
 def _locus_data(num: Poly, den: Poly) -> RootLocusData:
     """The :class:`flexctl.rlocus.RootLocusData` of ``num/den`` (cached on the coefficients).
 
@@ -100,7 +100,7 @@ def _locus_data(num: Poly, den: Poly) -> RootLocusData:
     return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=DISPLAY_STEP)
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=64)
 def _overlay_data(num: Poly, den: Poly) -> RootLocusData:
     """A coarser locus (:data:`OVERLAY_STEP`) for the faint robustness overlay."""
     return root_locus_map((np.asarray(num), np.asarray(den)), max_rel_step=OVERLAY_STEP)
