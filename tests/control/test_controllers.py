@@ -53,36 +53,41 @@ def test_wheel_controller_sends_wheel_torque():
     assert cmds.thruster_torque_nm is None and cmds.wheel_torque_nm is not None
 
 
+SEEDS = (0, 1, 2)
+
+
 @pytest.fixture(scope="module")
 def short_runs():
+    """First-step metrics of 300 s runs, per mode, for three noise seeds."""
     out = {}
     for mode in ("lqg", "freqshape", "wheel"):
-        _, tel = run_mode(mode, duration_s=300.0)
-        out[mode] = first_step_metrics(tel.frame())
+        out[mode] = []
+        for seed in SEEDS:
+            _, tel = run_mode(mode, duration_s=300.0, seed=seed)
+            out[mode].append(first_step_metrics(tel.frame()))
     return out
 
 
-@pytest.mark.parametrize("mode", ["lqg", "freqshape"])
-def test_thruster_modes_step_requirement_in_the_nonlinear_run(short_runs, mode):
+@pytest.mark.parametrize("mode", ["lqg", "freqshape", "wheel"])
+def test_step_requirement_in_the_nonlinear_runs(short_runs, mode):
+    """Roll/yaw: every seed. Pitch: its 0.01 deg band is noise-limited (pitch-filter estimate
+    error rms ~0.0033 deg), so the median over the seeds is checked (docs/control.md)."""
     req = Requirements()
-    for ax in ("roll", "pitch", "yaw"):
-        m = short_runs[mode][ax]
-        assert m["settling_time_s"] < req.settle_time_thrusters_s
-        assert m["overshoot_pct"] <= req.max_overshoot_pct
-
-
-def test_wheel_mode_step_requirement_in_the_nonlinear_run(short_runs):
-    for ax in ("roll", "pitch", "yaw"):
-        m = short_runs["wheel"][ax]
-        assert m["settling_time_s"] < Requirements().settle_time_wheels_s
-        assert m["overshoot_pct"] <= Requirements().max_overshoot_pct
+    limit = req.settle_time_s("wheels" if mode == "wheel" else "thrusters")
+    for run in short_runs[mode]:
+        for ax in ("roll", "yaw"):
+            assert run[ax]["settling_time_s"] < limit
+        for ax in ("roll", "pitch", "yaw"):
+            assert run[ax]["overshoot_pct"] <= req.max_overshoot_pct
+    pitch = sorted(r["pitch"]["settling_time_s"] or np.inf for r in short_runs[mode])
+    assert pitch[len(pitch) // 2] < limit
 
 
 def test_freqshape_overshoots_more_than_lqg_on_roll_and_yaw(short_runs):
     """The source's finding in the nonlinear runs: frequency shaping slightly worse."""
-    for ax in ("roll", "yaw"):
-        assert short_runs["freqshape"][ax]["overshoot_pct"] > short_runs["lqg"][ax][
-            "overshoot_pct"]
+    for fs, lq in zip(short_runs["freqshape"], short_runs["lqg"], strict=True):
+        for ax in ("roll", "yaw"):
+            assert fs[ax]["overshoot_pct"] > lq[ax]["overshoot_pct"]
 
 
 def test_prefilter_state_and_unit_dc_gain():
