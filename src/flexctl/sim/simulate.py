@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
@@ -148,48 +149,55 @@ def simulate(
         raise ParameterError("sample_ticks", sample_ticks, f"must divide {period_ticks}")
     if schedule is not None and len(schedule) < n_periods:
         raise ParameterError("schedule", len(schedule), f"needs at least {n_periods} profiles")
-    if state is None:
-        if x0 is None:
-            raise ParameterError("x0", None, "is required when no state is given")
-        x = np.array(x0, dtype=float, ndmin=2)
-        if x.ndim != 2 or x.shape[1] != plant.n_states:
-            raise ParameterError("x0", x.shape, f"must have shape (N, {plant.n_states})")
-        if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
-            raise ParameterError("x0", "values", "must be finite")
-        state = SimState(0, x, integrator.prepare(plant, clock))
-    elif x0 is not None:
-        raise ParameterError("x0", "given", "must be None when continuing from a state")
-    t = state.t_ticks
-    x = state.x
-    prop = state.propagator
-    t_out = t + np.arange(n_periods + 1, dtype=np.int64) * period_ticks
-    xs = np.empty((n_periods + 1,) + x.shape) if record else None
-    if xs is not None:
-        xs[0] = x
-    for k in range(n_periods):
-        if plant_update is not None:
-            new = plant_update(t)
-            if new is not None and new is not prop.plant:
-                prop = integrator.prepare(new, clock)
-        prof = controller(t, x) if controller is not None else schedule[k]  # type: ignore[index]
-        if prof.length != period_ticks or prof.n_runs != x.shape[0]:
-            raise ParameterError(
-                "profile", (prof.length, prof.n_runs),
-                f"must cover {period_ticks} ticks for {x.shape[0]} runs",
-            )
-        if sample_ticks is None:
-            x = prop.propagate(x, prof, t)
-        else:
-            assert observer is not None
-            for a in range(0, period_ticks, sample_ticks):
-                if a:
-                    observer(t + a, x)
-                x = prop.propagate(x, prof.window(a, a + sample_ticks), t + a)
-        t += period_ticks
-        if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
-            raise ParameterError("simulation", float(t * clock.tick_s), "state became non-finite")
+    # every matrix here is small: BLAS threads only cost (a multi-threaded OpenBLAS made one
+    # 49 x 49 expm ~100x slower on a loaded 2-core machine), so one thread inside the run
+    with threadpool_limits(limits=1, user_api="blas"):
+        if state is None:
+            if x0 is None:
+                raise ParameterError("x0", None, "is required when no state is given")
+            x = np.array(x0, dtype=float, ndmin=2)
+            if x.ndim != 2 or x.shape[1] != plant.n_states:
+                raise ParameterError("x0", x.shape, f"must have shape (N, {plant.n_states})")
+            if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
+                raise ParameterError("x0", "values", "must be finite")
+            state = SimState(0, x, integrator.prepare(plant, clock))
+        elif x0 is not None:
+            raise ParameterError("x0", "given", "must be None when continuing from a state")
+        t = state.t_ticks
+        x = state.x
+        prop = state.propagator
+        t_out = t + np.arange(n_periods + 1, dtype=np.int64) * period_ticks
+        xs = np.empty((n_periods + 1,) + x.shape) if record else None
         if xs is not None:
-            xs[k + 1] = x
-        if progress is not None:
-            progress(k + 1, n_periods)
+            xs[0] = x
+        for k in range(n_periods):
+            if plant_update is not None:
+                new = plant_update(t)
+                if new is not None and new is not prop.plant:
+                    prop = integrator.prepare(new, clock)
+            if controller is not None:
+                prof = controller(t, x)
+            else:
+                prof = schedule[k]  # type: ignore[index]
+            if prof.length != period_ticks or prof.n_runs != x.shape[0]:
+                raise ParameterError(
+                    "profile", (prof.length, prof.n_runs),
+                    f"must cover {period_ticks} ticks for {x.shape[0]} runs",
+                )
+            if sample_ticks is None:
+                x = prop.propagate(x, prof, t)
+            else:
+                assert observer is not None
+                for a in range(0, period_ticks, sample_ticks):
+                    if a:
+                        observer(t + a, x)
+                    x = prop.propagate(x, prof.window(a, a + sample_ticks), t + a)
+            t += period_ticks
+            if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
+                raise ParameterError("simulation", float(t * clock.tick_s),
+                                     "state became non-finite")
+            if xs is not None:
+                xs[k + 1] = x
+            if progress is not None:
+                progress(k + 1, n_periods)
     return SimResult(t_out, clock.seconds(t_out), xs, SimState(t, x, prop))
