@@ -15,7 +15,7 @@ import pytest
 
 from flexctl.balloon import model
 from flexctl.balloon.compensator import Compensator
-from flexctl.balloon.params import preset
+from flexctl.balloon.params import DEFAULT_COMPENSATORS, preset
 from flexctl.campaign.kinds import KINDS, MARGINAL_TOL, SWING_BAND, get_kind
 from flexctl.campaign.sampling import run_seed
 from flexctl.errors import ParameterError
@@ -148,7 +148,7 @@ def test_nonlinear_metrics_from_the_simulation() -> None:
     ref = simulate_nonlinear(
         preset("30cm"),
         kc=5.0,
-        compensator=Compensator(0.2, 25.0, 0.5),
+        compensator=Compensator(*DEFAULT_COMPENSATORS["30cm"]),
         switch_time=0.0,
         theta_s=0.002,
         initial_angles=(0.0, 0.01, 0.0),

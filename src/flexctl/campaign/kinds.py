@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexctl._validate import one_of, positive
+from flexctl.balloon.params import DEFAULT_COMPENSATORS
 from flexctl.errors import ParameterError
 
 __all__ = [
@@ -237,14 +238,17 @@ _BALLOON_LINEAR_METRICS: tuple[MetricInfo, ...] = (
     MetricInfo("swing_frequency", "rad/s", "higher", "fast-swing frequency 2 pi / T2"),
 )
 
+# The 30cm preset's tuned default compensator (see flexctl.balloon.params.DEFAULT_COMPENSATORS).
+_K_DEFAULT: tuple[float, float, float] = DEFAULT_COMPENSATORS["30cm"]
+
 _BALLOON_BASE_LINEAR: tuple[tuple[str, Any], ...] = (
     ("preset", "30cm"),
     ("form", "full"),
     ("kc", 5.0),
     ("compensator", True),
-    ("K1", 0.2),
-    ("K2", 25.0),
-    ("K3", 0.5),
+    ("K1", _K_DEFAULT[0]),
+    ("K2", _K_DEFAULT[1]),
+    ("K3", _K_DEFAULT[2]),
 )
 
 
@@ -377,9 +381,9 @@ _BALLOON_NL_BASE: tuple[tuple[str, Any], ...] = (
     ("preset", "30cm"),
     ("kc", 5.0),
     ("compensator", True),
-    ("K1", 0.2),
-    ("K2", 25.0),
-    ("K3", 0.5),
+    ("K1", _K_DEFAULT[0]),
+    ("K2", _K_DEFAULT[1]),
+    ("K3", _K_DEFAULT[2]),
     ("switch_time", 0.0),
     ("theta_s", 0.0),
     ("initial_theta1", 0.0),
