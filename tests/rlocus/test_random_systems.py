@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flexctl.rlocus import root_locus_map
 
-from .helpers import coeff_residual, max_step_over_scale
+from .helpers import coeff_residual, max_step_over_scale, same_multiset
 
 
 @st.composite
@@ -35,25 +36,35 @@ def zpk_systems(draw: st.DrawFn) -> tuple[list[complex], list[complex], float]:
     return zeros, poles, gain
 
 
-@settings(max_examples=40, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(sysd=zpk_systems(), negative=st.booleans())
-def test_random_loops(sysd: tuple[list[complex], list[complex], float], negative: bool) -> None:
+def _separated(sysd: tuple[list[complex], list[complex], float]) -> bool:
+    """No repeated or cancelling roots closer than 1e-3 (for coefficient input, see below)."""
+    zeros, poles, _ = sysd
+    pts = np.array(zeros + poles, complex)
+    d = np.abs(pts[:, None] - pts[None, :])
+    d[np.arange(pts.size), np.arange(pts.size)] = np.inf
+    return bool(pts.size < 2 or np.min(d) > 1e-3)
+
+
+def _check(sysd: tuple[list[complex], list[complex], float], negative: bool, form: str) -> None:
     zeros, poles, gain = sysd
-    d = root_locus_map((zeros, poles, gain), negative=negative)
+    num = gain * np.real(np.poly(zeros)) if zeros else np.array([gain])
+    den = np.real(np.poly(poles))
+    sysin = (zeros, poles, gain) if form == "zpk" else (num, den)
+    d = root_locus_map(sysin, negative=negative)
     n = len(poles)
     # branch count and start: one branch per pole, starting at the poles
     assert d.roots.shape[1] == n
-    start = np.sort_complex(d.roots[0])
-    assert np.allclose(start, np.sort_complex(np.array(poles)), atol=1e-9)
+    # coefficient input: repeated poles are only defined to about eps^(1/mu)
+    assert same_multiset(d.roots[0], poles, 1e-9 if form == "zpk" else 1e-4)
     # residual of the characteristic equation (factored form, from the data itself)
     assert d.residual_max <= 1e-9
     # the same roots in the coefficient form of the same loop
-    num = gain * np.real(np.poly(zeros)) if zeros else np.array([gain])
-    den = np.real(np.poly(poles))
     assert coeff_residual(num, den, d.roots, d.gains).max() <= 1e-9
-    # continuity: no root moves more than 2 % of its local scale between samples
-    assert max_step_over_scale(d) <= 0.02 + 1e-9
+    # continuity: no root moves more than 2 % of its local scale between samples; the engine's
+    # own figure, and an independent recomputation (its accuracy floor uses numpy's polyval, so
+    # it may differ by a few per cent where the floor is active, at multiple roots)
+    assert d.max_step_ratio <= 0.02 + 1e-12
+    assert max_step_over_scale(d, num, den) <= 0.021
     # crossings: at the reported gain there is a closed-loop root at j omega
     for c in d.crossings:
         cl = d.roots_at(c.gain)
@@ -63,3 +74,28 @@ def test_random_loops(sysd: tuple[list[complex], list[complex], float], negative
         cl = d.roots_at(b.gain)
         dist = np.sort(np.abs(cl - b.s))
         assert dist[1] <= 1e-5 * max(1.0, abs(b.s))
+
+
+# Coefficient input with exactly repeated or cancelling roots is ill-posed (the roots are only
+# defined to about eps^(1/mu)); the engine then reports an honest max_step_ratio that can exceed
+# 0.02 (docs/rlocus.md, limitations), so those systems are drawn in zero/pole/gain form only.
+_FORMS = st.sampled_from(["zpk", "tf"])
+
+
+@settings(max_examples=30, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(sysd=zpk_systems(), negative=st.booleans(), form=_FORMS)
+def test_random_loops(
+    sysd: tuple[list[complex], list[complex], float], negative: bool, form: str
+) -> None:
+    _check(sysd, negative, form if _separated(sysd) else "zpk")
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(sysd=zpk_systems(), negative=st.booleans(), form=_FORMS)
+def test_random_loops_many(
+    sysd: tuple[list[complex], list[complex], float], negative: bool, form: str
+) -> None:
+    _check(sysd, negative, form if _separated(sysd) else "zpk")

@@ -158,13 +158,55 @@ def _from_coeffs(num: NDArray[np.float64], den: NDArray[np.float64]) -> SisoSyst
         )
     num = num / den[0]
     den = den / den[0]
-    zeros = np.roots(num).astype(complex) if num.size > 1 else np.zeros(0, complex)
-    poles = np.roots(den).astype(complex) if den.size > 1 else np.zeros(0, complex)
+    zeros = _polished_roots(num)
+    poles = _polished_roots(den)
     if den.size == 1:
         raise ParameterError(
             "den", den.tolist(), "must have degree >= 1 (a static gain has no locus)"
         )
     return SisoSystem(num=num, den=den, zeros=zeros, poles=poles, gain=float(num[0]), source="tf")
+
+
+def _polished_roots(c: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """Roots of a real polynomial: ``np.roots``, Newton polish, repeated roots merged.
+
+    A root of multiplicity ``mu`` of floating-point coefficients is split by rounding into a
+    cluster of radius about ``eps^(1/mu)``; a group of ``mu`` roots within ``10 eps^(1/mu)``
+    (relative) is replaced by its mean, which is accurate to O(eps) and is as good a root (in
+    backward error) as any member. Truly distinct roots that close cannot be told apart from
+    the coefficients anyway.
+    """
+    if c.size <= 1:
+        return np.zeros(0, complex)
+    r = np.roots(c).astype(complex)
+    for _ in range(3):
+        p = np.zeros_like(r)
+        dp = np.zeros_like(r)
+        for a in c:
+            dp = dp * r + p
+            p = p * r + a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(dp != 0, p / dp, 0.0)
+        small = np.abs(step) <= 1e-6 * np.maximum(np.abs(r), 1e-300)
+        r = np.where(small & np.isfinite(step), r - step, r)
+    eps = float(np.finfo(float).eps)
+    free = np.ones(r.size, bool)
+    out = r.copy()
+    for mu in range(r.size, 1, -1):
+        tol = 10.0 * eps ** (1.0 / mu)
+        for i in range(r.size):
+            if not free[i]:
+                continue
+            scale = max(1.0, abs(r[i]))
+            cand = np.flatnonzero(free & (np.abs(r - r[i]) <= 2 * tol * scale))
+            if cand.size < mu:
+                continue
+            grp = cand[np.argsort(np.abs(r[cand] - r[i]))][:mu]
+            m = np.mean(r[grp])
+            if np.max(np.abs(r[grp] - m)) <= tol * scale:
+                out[grp] = m
+                free[grp] = False
+    return _symmetrise(out)
 
 
 def _from_zpk(zeros: Any, poles: Any, gain: Any) -> SisoSystem:

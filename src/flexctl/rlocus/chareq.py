@@ -43,6 +43,7 @@ __all__ = ["CharEquation", "CoefficientEquation", "FactoredEquation", "char_equa
 
 CArr = NDArray[np.complex128]
 FArr = NDArray[np.float64]
+_EPS = float(np.finfo(float).eps)
 
 
 class CharEquation(Protocol):
@@ -64,8 +65,8 @@ class CharEquation(Protocol):
         """Relative residual of roots ``r`` (shape ``(M, n)``) at ``gains`` (shape ``(M,)``)."""
         ...
 
-    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
-        """Relative residuals and ``d chi / ds``."""
+    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
+        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s)."""
         ...
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
@@ -103,6 +104,25 @@ def _horner3(c: FArr, s: CArr) -> tuple[CArr, CArr, CArr]:
         dp = dp * s + p
         p = p * s + a
     return p, dp, ddp
+
+
+def _taylor(c: FArr, x: CArr, order: int) -> list[CArr]:
+    """Taylor coefficients ``t_0 .. t_order`` at ``x`` (S,) of polynomials ``c`` (S, n+1)."""
+    work = c.astype(complex)
+    out: list[CArr] = []
+    for _ in range(order + 1):
+        if work.shape[1] == 0:
+            out.append(np.zeros(x.shape, complex))
+            continue
+        acc = np.zeros(x.shape, complex)
+        nxt = np.zeros((x.size, work.shape[1] - 1), complex)
+        for m in range(work.shape[1]):
+            acc = acc * x + work[:, m]
+            if m < work.shape[1] - 1:
+                nxt[:, m] = acc
+        out.append(acc)
+        work = nxt
+    return out
 
 
 def _abs_eval(c: FArr, x: FArr) -> FArr:
@@ -162,15 +182,35 @@ class CoefficientEquation:
         return np.asarray(np.linalg.eigvals(comp), complex)
 
     def residual(self, r: CArr, gains: FArr) -> FArr:
-        return self.residual_slope(r, gains)[0]
+        return self.residual_info(r, gains)[0]
 
-    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
-        """Relative residuals and ``d chi / ds`` at roots ``r`` (M, n), gains (M,)."""
+    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
+        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s) of roots ``r``.
+
+        The attainable accuracy is the forward-error bound of a root implied by its backward
+        error ``beta = max(residual, eps)``: ``min_j (beta S / |chi^(j)(r) / j!|)^(1/j)``,
+        ``j = 1..3``, ``S = sum |c_i| |r|^i`` (j > 1 matters only near multiple roots).
+        """
         k = np.asarray(gains, float)[:, None]
         f, df = self.f_df(r, k)
         ar = np.abs(r)
         scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
-        return np.asarray(np.abs(f) / np.where(scale > 0, scale, 1.0)), df
+        res = np.abs(f) / np.where(scale > 0, scale, 1.0)
+        beta = np.maximum(res, _EPS)  # backward error achieved (at least rounding)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            acc = np.where(scale > 0, beta * scale / np.abs(df), 0.0)
+        sus = acc > 1e-9 * np.maximum(ar, 1.0)
+        if np.any(sus):
+            # near a multiple root: (beta S / |chi^(j)/j!|)^(1/j), j = 2, 3
+            i, j = np.nonzero(sus)
+            c = self.den[None, :] + k[i] * self.num_pad[None, :]
+            t = _taylor(c, r[i, j], 3)
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                for order in (2, 3):
+                    acc[i, j] = np.minimum(
+                        acc[i, j], (beta[i, j] * scale[i, j] / np.abs(t[order])) ** (1.0 / order)
+                    )
+        return np.asarray(res), df, np.asarray(acc)
 
     def snap(self, r: CArr, gains: FArr) -> CArr:
         """Set structural roots exactly: ``s = 0`` with the multiplicity of the trailing zero
@@ -269,13 +309,30 @@ class FactoredEquation:
         return np.asarray(np.linalg.eigvals(mats), complex)
 
     def residual(self, r: CArr, gains: FArr) -> FArr:
+        return self.residual_info(r, gains)[0]
+
+    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
+        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s) of roots ``r``."""
         k = np.asarray(gains, float)[:, None]
         d, sd = _prod_and_sensitivity(r, self.poles)
         n, sn = _prod_and_sensitivity(r, self.zeros)
         n = self.k * n
         sn = abs(self.k) * sn
         scale = np.abs(d) + sd + np.abs(k) * (np.abs(n) + sn)
-        return np.asarray(np.abs(d + k * n) / np.where(scale > 0, scale, 1.0))
+        res = np.abs(d + k * n) / np.where(scale > 0, scale, 1.0)
+        _, df = self.f_df(r, k)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            acc = np.where(scale > 0, _EPS * scale / np.abs(df), 0.0)
+        sus = acc > 1e-9 * np.maximum(np.abs(r), 1.0)
+        if np.any(sus):
+            i, j = np.nonzero(sus)
+            x = r[i, j]
+            _, _, ddd = _prod_derivs(x, self.poles)
+            _, _, ddn = _prod_derivs(x, self.zeros)
+            t2 = 0.5 * (ddd + k[i, 0] * self.k * ddn)
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                acc[i, j] = np.minimum(acc[i, j], np.sqrt(_EPS * scale[i, j] / np.abs(t2)))
+        return np.asarray(res), df, np.asarray(acc)
 
     def snap(self, r: CArr, gains: FArr) -> CArr:
         """Set structural roots exactly: a pole equal to a zero is a root at every gain."""
@@ -289,17 +346,14 @@ class FactoredEquation:
             return r
         r = r.copy()
         tol = 1e-6 * max(1.0, float(np.max(np.abs(self.poles))))
-        for v in common:
+        for v in set(common):
+            mu = common.count(v)
             dist = np.abs(r - v)
-            j = np.argmin(dist, axis=1)
-            rows = np.flatnonzero(dist[np.arange(r.shape[0]), j] <= tol)
-            r[rows, j[rows]] = v
+            near = np.argsort(dist, axis=1)[:, :mu]
+            ok = np.take_along_axis(dist, near, axis=1) <= tol
+            rows = np.nonzero(ok)
+            r[rows[0], near[rows]] = v
         return r
-
-    def residual_slope(self, r: CArr, gains: FArr) -> tuple[FArr, CArr]:
-        """Relative residuals and ``d chi / ds`` at roots ``r`` (M, n), gains (M,)."""
-        _, df = self.f_df(r, np.asarray(gains, float)[:, None])
-        return self.residual(r, gains), df
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
         s = np.asarray(s, complex)

@@ -14,7 +14,10 @@ and refines it until the continuity criterion holds:
   root or feature point (open-loop pole or zero), ignoring points it coincides with
   (distance <= 1e-7 of the problem scale: a root sitting on its starting pole, or a double root at
   a breakaway point); the scale of a segment is the larger of its two endpoint scales (away from
-  coincidences the two differ by a few per cent);
+  coincidences the two differ by a few per cent); it is floored at ``ACCURACY_FACTOR`` (100)
+  times the root's attainable accuracy (its first-order forward-error bound ``eps * scale /
+  |chi'(r)|``), because below that the motion between samples is rounding noise (near a multiple
+  root, e.g. a repeated pole given as polynomial coefficients);
 * a segment whose largest displacement exceeds ``max_rel_step`` times its local scale is split,
   with enough new points for the ratio to drop below 1 if the path were straight; this repeats
   until no segment violates the rule.
@@ -29,10 +32,22 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["RootProvider", "ContinuationResult", "continue_roots", "local_scales", "match"]
+__all__ = [
+    "RootProvider",
+    "ContinuationResult",
+    "continue_roots",
+    "local_scales",
+    "match",
+    "ACCURACY_FACTOR",
+]
+
+#: The local scale is never taken below this many times a root's attainable accuracy: below
+#: that, the sample-to-sample motion is rounding noise, not the locus (multiple roots).
+ACCURACY_FACTOR = 100.0
 
 CArr = NDArray[np.complex128]
 FArr = NDArray[np.float64]
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclass
@@ -41,10 +56,10 @@ class RootProvider:
 
     Attributes
     ----------
-    seeds : callable (M,) -> ((M, n) roots, (M, n) velocities or None)
+    seeds : callable (M,) -> ((M, n) roots, (M, n) velocities or None, (M, n) accuracy or None)
         Polished roots from scratch (eigenvalues + Newton), with ``dr/dp`` when available
-        (None: zero-order predictor).
-    refine : callable ((M, n) guesses, (M,) params) -> ((M, n) roots, (M,) ok, velocities)
+        (None: zero-order predictor) and the attainable accuracy of each root (rad/s).
+    refine : callable ((M, n) guesses, (M,) params) -> (roots, (M,) ok, velocities, accuracy)
         Polished roots from guesses; ``ok`` False where the caller must fall back to ``seeds``.
     residual : callable ((M, n), (M,)) -> (M, n)
         Relative residuals.
@@ -54,8 +69,8 @@ class RootProvider:
         Problem scale for the coincidence tolerance (rad/s).
     """
 
-    seeds: Callable[[FArr], tuple[CArr, CArr | None]]
-    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_], CArr | None]]
+    seeds: Callable[[FArr], tuple[CArr, CArr | None, FArr | None]]
+    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_], CArr | None, FArr | None]]
     residual: Callable[[CArr, FArr], FArr]
     features: CArr
     scale: float
@@ -88,6 +103,13 @@ def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
         np.putmask(e2, e2 <= tol2, np.inf)
         np.minimum(best, e2.min(axis=2), out=best)
     return np.asarray(np.sqrt(best))
+
+
+def _floor(sc: FArr, acc: FArr | None) -> FArr:
+    """Local scale floored at ``ACCURACY_FACTOR`` times the root's attainable accuracy."""
+    if acc is None:
+        return sc
+    return np.asarray(np.maximum(sc, ACCURACY_FACTOR * acc))
 
 
 def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
@@ -131,6 +153,34 @@ def _segment_data(
     return perm, np.max(ratio, axis=1)
 
 
+def _collisions(
+    g: FArr, r: CArr, perm: NDArray[np.intp], narrow: NDArray[np.intp]
+) -> tuple[list[int], list[float]]:
+    """Collision points inside narrow violating segments: (segment index, fraction t)."""
+    segs: list[int] = []
+    ts: list[float] = []
+    n = r.shape[1]
+    if n < 2:
+        return segs, ts
+    for k in narrow.tolist():
+        a = r[k]
+        b = r[k + 1][perm[k]]
+        i = int(np.argmax(np.abs(b - a)))
+        d = np.abs(a - a[i])
+        d[i] = np.inf
+        j = int(np.argmin(d))
+        qa = (a[i] - a[j]) ** 2
+        qb = (b[i] - b[j]) ** 2
+        if qa == qb:
+            continue
+        t = float((qa / (qa - qb)).real)
+        p = g[k] + t * (g[k + 1] - g[k])
+        if 0.0 < t < 1.0 and g[k] < p < g[k + 1]:
+            segs.append(k)
+            ts.append(t)
+    return segs, ts
+
+
 def continue_roots(
     prov: RootProvider,
     grid: FArr,
@@ -142,15 +192,24 @@ def continue_roots(
 ) -> ContinuationResult:
     """Run the adaptive continuation on the sorted parameter ``grid``; see the module docstring."""
     g = np.asarray(grid, float)
-    r, vel = prov.seeds(g)
+    r, vel, acc = prov.seeds(g)
     converged = False
-    sc = local_scales(r, prov.features, prov.scale)
+    sc = _floor(local_scales(r, prov.features, prov.scale), acc)
     perm, ratio = _segment_data(prov, g, r, sc, vel, np.arange(g.size - 1))
     ratio = ratio / max_rel_step
+    collision_passes = 0
     for _ in range(max_passes):
-        bad = np.flatnonzero(ratio > 1.0)
-        if bad.size == 0:
-            converged = True
+        # Segments narrower than 8 ulps of their parameter values are not split further; a jump
+        # left there is two roots passing through a double root between the samples: insert the
+        # collision point instead (where (r_i - r_j)^2, analytic and ~linear in p, vanishes).
+        width_ok = np.abs(np.diff(g)) > 8 * _EPS * np.maximum(np.abs(g[:-1]), np.abs(g[1:]))
+        bad = np.flatnonzero((ratio > 1.0) & width_ok)
+        narrow = np.flatnonzero((ratio > 1.0) & ~width_ok)
+        cseg, ct = _collisions(g, r, perm, narrow) if collision_passes < 8 else ([], [])
+        if cseg:
+            collision_passes += 1
+        if bad.size == 0 and not cseg:
+            converged = not np.any(ratio > 1.0)
             break
         if g.size >= max_points:
             break
@@ -159,10 +218,15 @@ def continue_roots(
         offs = np.repeat(np.cumsum(counts) - counts, counts)
         j = np.arange(seg.size) - offs + 1
         t = j / np.repeat(counts + 1, counts)
+        lin = np.zeros(seg.size, bool)
+        if cseg:
+            seg = np.concatenate([seg, np.asarray(cseg, dtype=np.intp)])
+            t = np.concatenate([t, np.asarray(ct)])
+            lin = np.concatenate([lin, np.ones(len(cseg), bool)])
         ga, gb = g[seg], g[seg + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
             quo = gb / ga
-            geo = geometric & (ga * gb > 0) & (np.abs(quo) > 1.2)
+            geo = geometric & (ga * gb > 0) & (np.abs(quo) > 1.2) & ~lin
             ng = np.where(geo, ga * np.abs(quo) ** t, ga + (gb - ga) * t)
         keep = (ng > np.minimum(ga, gb)) & (ng < np.maximum(ga, gb))
         if not np.any(keep):
@@ -191,15 +255,17 @@ def continue_roots(
             herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
                     + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
             guess = np.where(good, herm, guess)
-        nr, ok, nvel = prov.refine(guess, ng)
+        nr, ok, nvel, nacc = prov.refine(guess, ng)
         if not np.all(ok):
             fb = np.flatnonzero(~ok)
-            seeded, svel = prov.seeds(ng[fb])
+            seeded, svel, sacc = prov.seeds(ng[fb])
             pm = match(guess[fb], seeded)
             nr[fb] = np.take_along_axis(seeded, pm, axis=1)
             if nvel is not None and svel is not None:
                 nvel[fb] = np.take_along_axis(svel, pm, axis=1)
-        nsc = local_scales(nr, prov.features, prov.scale)
+            if nacc is not None and sacc is not None:
+                nacc[fb] = np.take_along_axis(sacc, pm, axis=1)
+        nsc = _floor(local_scales(nr, prov.features, prov.scale), nacc)
         # merge
         allg = np.concatenate([g, ng])
         order = np.argsort(allg, kind="stable")

@@ -59,10 +59,11 @@ def _nearest(r: CArr) -> FArr:
 
 def polish_roots(
     eq: Eq, r: CArr, gains: FArr, iters: int = 8, nearest: FArr | None = None
-) -> tuple[CArr, FArr, CArr]:
+) -> tuple[CArr, FArr, CArr, FArr]:
     """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,).
 
-    Returns the roots, their relative residuals and ``d chi / ds`` there (for the predictor).
+    Returns the roots, their relative residuals, ``d chi / ds`` there (for the predictor) and
+    their attainable accuracy (rad/s).
 
     A Newton step is accepted only where it lowers ``|D + K N|``, and it is limited to a quarter
     of the distance to the nearest other root, so a root cannot jump to a neighbour.
@@ -94,8 +95,8 @@ def polish_roots(
         df[rows] = np.where(better, dfc, df[rows])
         f[rows] = np.where(better, fc, 0.0)  # no improvement: at rounding level, done
     r = eq.snap(r, kk)
-    res, dchi = eq.residual_slope(r, kk)
-    return r, res, dchi
+    res, dchi, acc = eq.residual_info(r, kk)
+    return r, res, dchi, acc
 
 
 def _velocity(eq: Eq, r: CArr, dchi: CArr) -> CArr:
@@ -105,33 +106,87 @@ def _velocity(eq: Eq, r: CArr, dchi: CArr) -> CArr:
     return np.asarray(v)
 
 
+def _cluster_guesses(eq: Eq) -> Any:
+    """Local expansions near exactly repeated poles and zeros (factored form).
+
+    Near a pole ``p`` of multiplicity ``mu`` the closed-loop roots are ``p + delta`` with
+    ``delta^mu = -K N(p) / prod'(p - p_i)``; near a zero ``z`` of multiplicity ``mu``,
+    ``delta^mu = -D(z) / (K k prod'(z - z_j))``. Eigenvalues (or interpolated guesses) of such a
+    cluster are only accurate to about ``eps^(1/mu)``, and Newton from there converges only
+    linearly, so where the expansion is valid (cluster radius < 5 % of the distance to the next
+    feature) it provides the starting values instead.
+    """
+    if not isinstance(eq, FactoredEquation):
+        return None
+    feats = np.concatenate([eq.poles, eq.zeros])
+    items: list[tuple[complex, int, complex, float, bool]] = []
+    for vals, is_pole in ((eq.poles, True), (eq.zeros, False)):
+        for v, mu in special.clusters(vals, rtol=0.0):
+            if mu < 2:
+                continue
+            others_p = eq.poles[eq.poles != v]
+            others_z = eq.zeros[eq.zeros != v]
+            if (is_pole and np.any(eq.zeros == v)) or (not is_pole and np.any(eq.poles == v)):
+                continue  # cancelled: structural roots, handled by snap
+            rest = feats[feats != v]
+            ell = float(np.min(np.abs(rest - v))) if rest.size else max(1.0, abs(v))
+            if is_pole:
+                coef = -eq.k * np.prod(v - eq.zeros) / np.prod(v - others_p)
+            else:
+                coef = -np.prod(v - eq.poles) / (eq.k * np.prod(v - others_z))
+            items.append((complex(v), mu, complex(coef), ell, is_pole))
+    if not items:
+        return None
+
+    def apply(r: CArr, g: FArr) -> CArr:
+        r = r.copy()
+        for v, mu, coef, ell, is_pole in items:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                c = coef * g if is_pole else coef / g
+            rho = np.abs(c) ** (1.0 / mu)
+            rows = np.flatnonzero((g != 0) & np.isfinite(rho) & (rho > 0) & (rho < 0.05 * ell))
+            if rows.size == 0:
+                continue
+            base = c[rows] ** (1.0 / mu)
+            deltas = base[:, None] * np.exp(2j * np.pi * np.arange(mu) / mu)[None, :]
+            near = np.argsort(np.abs(r[rows] - v), axis=1)[:, :mu]
+            r[rows[:, None], near] = v + deltas
+        return r
+
+    return apply
+
+
 def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
-    def seeds(g: FArr) -> tuple[CArr, CArr]:
+    local = _cluster_guesses(eq)
+
+    def seeds(g: FArr) -> tuple[CArr, CArr, FArr]:
         g = np.asarray(g, float)
         out = np.empty((g.size, eq.n), complex)
         dchi = np.empty((g.size, eq.n), complex)
+        acc = np.zeros((g.size, eq.n))
         zero = g == 0.0
         if np.any(~zero):
             raw = eq.seed_roots(g[~zero])
-            out[~zero], _, dchi[~zero] = polish_roots(eq, raw, g[~zero])
+            if local is not None:
+                raw = local(raw, g[~zero])
+            out[~zero], _, dchi[~zero], acc[~zero] = polish_roots(eq, raw, g[~zero], iters=30)
         if np.any(zero):
-            if isinstance(eq, FactoredEquation):
-                out[zero] = eq.poles[None, :]
-                dchi[zero] = eq.f_df(out[zero], np.zeros((int(np.sum(zero)), 1)))[1]
-            else:
-                raw = eq.seed_roots(np.zeros(1))
-                pol, _, dc = polish_roots(eq, raw, np.zeros(1))
-                out[zero] = pol
-                dchi[zero] = dc
-        return out, _velocity(eq, out, dchi)
+            # K = 0: the open-loop poles themselves (exact data, or polished and merged roots)
+            out[zero] = eq.poles[None, :]
+            dchi[zero] = eq.f_df(out[zero], np.zeros((int(np.sum(zero)), 1)))[1]
+        return out, _velocity(eq, out, dchi), acc
 
     return seeds
 
 
 def _refine(eq: Eq) -> Any:
-    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr]:
+    local = _cluster_guesses(eq)
+
+    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr, FArr]:
+        if local is not None:
+            guess = local(guess, g)
         near = _nearest(guess)
-        r, res, dchi = polish_roots(eq, guess, g, nearest=near)
+        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=near)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
         # Two roots can only have collapsed onto one if one of them moved by >= 0.45 of the
@@ -144,7 +199,7 @@ def _refine(eq: Eq) -> Any:
             iu = np.triu_indices(n, 1)
             collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
             ok[sus] &= ~collapse
-        return r, ok, _velocity(eq, r, dchi)
+        return r, ok, _velocity(eq, r, dchi), acc
 
     return refine
 
@@ -222,6 +277,8 @@ def _characteristic_gains(sys: SisoSystem) -> list[float]:
         asy = special.asymptotes(sys)
         sig = asy.centroid or 0.0
         rf = float(np.max(np.abs(feats - sig))) if feats.size else 1.0
+        # all features at the centroid: use their own scale (or 1 rad/s at the origin)
+        rf = max(rf, 1e-3 * float(np.max(np.abs(feats), initial=0.0)))
         rf = rf if rf > 0 else 1.0
         out.append(rf**q / k)
     return [x for x in out if np.isfinite(x) and x > 0]
@@ -262,6 +319,55 @@ def _gain_limit(sys: SisoSystem) -> float | None:
     return kstar if kstar > 0 else None
 
 
+def _deflate(sys: SisoSystem) -> tuple[SisoSystem | None, CArr]:
+    """Remove exactly equal pole/zero pairs (not for coefficient data, where they are never
+    exact). Returns the reduced system (None if no pole is left) and the structural roots."""
+    if sys.source == "tf":
+        return sys, np.zeros(0, complex)
+    zs = list(np.asarray(sys.zeros, complex))
+    keep_p: list[complex] = []
+    fixed: list[complex] = []
+    for p in np.asarray(sys.poles, complex):
+        if p in zs:
+            zs.remove(p)
+            fixed.append(complex(p))
+        else:
+            keep_p.append(complex(p))
+    if not fixed:
+        return sys, np.zeros(0, complex)
+    fx = np.array(fixed, complex)
+    if not keep_p:
+        return None, fx
+    return as_siso((np.array(zs, complex), np.array(keep_p, complex), sys.gain)), fx
+
+
+def _all_fixed(
+    base: SisoSystem, full: SisoSystem, fixed: CArr, negative: bool, k_max: float | None
+) -> RootLocusData:
+    """Every pole cancels a zero: the closed-loop roots never move."""
+    k_end = positive("k_max", abs(finite("k_max", k_max))) if k_max is not None else 1.0
+    sign = -1.0 if negative else 1.0
+    gains = np.array([0.0, sign * k_end])
+    roots = np.broadcast_to(fixed, (2, fixed.size)).copy()
+    return RootLocusData(
+        gains=gains,
+        roots=roots,
+        residuals=np.zeros(2),
+        open_loop_poles=fixed.copy(),
+        open_loop_zeros=np.asarray(base.zeros, complex),
+        gain_scale=1.0,
+        negative=negative,
+        asymptotes=special.asymptotes(full),
+        breakaway_points=(),
+        crossings=(),
+        departure_angles_deg={},
+        arrival_angles_deg={},
+        max_step_ratio=0.0,
+        _evaluate=lambda s: complex(base.evaluate(s)),
+        _roots_at=lambda k: fixed.copy(),
+    )
+
+
 def root_locus_map(
     sys: Any,
     *,
@@ -295,9 +401,15 @@ def root_locus_map(
         raise ParameterError("negative", negative, "must be True or False")
     rel_step = positive("max_rel_step", max_rel_step)
     tol = positive("end_tol", end_tol)
-    work = base.negated() if negative else base
-    eq = char_equation(work)
+    full = base.negated() if negative else base
     sign = -1.0 if negative else 1.0
+    # Structural roots: a pole equal to a zero (zero/pole/gain or state-space data) is a
+    # closed-loop root at every gain. The continuation runs on the reduced loop and the
+    # structural roots are appended as constant branches.
+    work, fixed = _deflate(full)
+    if work is None:
+        return _all_fixed(base, full, fixed, negative, k_max)
+    eq = char_equation(work)
 
     asy = special.asymptotes(work)
     brk = special.breakaway_points(work, eq)
@@ -308,6 +420,13 @@ def root_locus_map(
 
     char_gains = _characteristic_gains(work)
     spec_gains = [p.gain for p in brk] + [c.gain for c in crs]
+    # gains at which the reduced locus passes through a structural root (a double root there)
+    for v in set(fixed.tolist()):
+        lv = complex(work.evaluate(np.array([v]))[0])
+        if lv != 0 and np.isfinite(lv):
+            kv = -1.0 / lv
+            if kv.real > 0 and abs(kv.imag) <= 1e-9 * abs(kv):
+                spec_gains.append(float(kv.real))
     seeds_fn = _seed_solver(eq, work)
     if k_max is not None:
         k_end = positive("k_max", abs(finite("k_max", k_max)))
@@ -334,23 +453,43 @@ def root_locus_map(
     grid = grid[(grid >= 0) & (grid <= k_end)]
     grid = np.unique(np.concatenate([grid, [g for g in spec_gains if g <= k_end]]))
 
-    features = np.concatenate([work.poles, work.zeros])
+    features = np.concatenate([full.poles, full.zeros])
     scale = float(np.max(np.abs(features))) if features.size else 1.0
     snap = _snap_special(brk, crs, features)
     refine_fn = _refine(eq)
 
-    def seeds_snapped(g: FArr) -> tuple[CArr, CArr]:
-        r, v = seeds_fn(g)
-        return snap(r, g), v
+    nf = fixed.size
 
-    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr]:
-        r, ok, v = refine_fn(guess, g)
-        return snap(r, g), ok, v
+    def with_fixed(r: CArr, v: CArr, a: FArr) -> tuple[CArr, CArr, FArr]:
+        if nf == 0:
+            return r, v, a
+        m = r.shape[0]
+        return (
+            np.concatenate([r, np.broadcast_to(fixed, (m, nf))], axis=1),
+            np.concatenate([v, np.zeros((m, nf), complex)], axis=1),
+            np.concatenate([a, np.zeros((m, nf))], axis=1),
+        )
+
+    def seeds_snapped(g: FArr) -> tuple[CArr, CArr, FArr]:
+        r, v, a = seeds_fn(g)
+        return with_fixed(snap(r, g), v, a)
+
+    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr, FArr]:
+        sub = guess[:, : guess.shape[1] - nf]
+        r, ok, v, a = refine_fn(sub, g)
+        rr, vv, aa = with_fixed(snap(r, g), v, a)
+        return rr, ok, vv, aa
+
+    eq_full = eq if nf == 0 else char_equation(full)
+
+    def residual_full(r: CArr, g: FArr) -> FArr:
+        # the full loop's measure: 0 at the structural roots (D = N = 0 there)
+        return eq_full.residual(r, g)
 
     prov = RootProvider(
         seeds=seeds_snapped,
         refine=refine_snapped,
-        residual=eq.residual,
+        residual=residual_full,
         features=features,
         scale=scale if scale > 0 else 1.0,
     )
@@ -358,7 +497,7 @@ def root_locus_map(
 
     def roots_at(k: float) -> CArr:
         kk = k * sign
-        return np.asarray(seeds_fn(np.array([kk]))[0][0])
+        return np.asarray(seeds_snapped(np.array([kk]))[0][0])
 
     return RootLocusData(
         gains=np.where(res.params == 0.0, 0.0, sign * res.params),

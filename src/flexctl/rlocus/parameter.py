@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from flexctl._validate import finite, one_of, positive
 from flexctl.errors import ParameterError
+from flexctl.rlocus.chareq import _taylor
 from flexctl.rlocus.continuation import RootProvider, continue_roots, match
 from flexctl.rlocus.data import ParameterLocusData
 
@@ -48,6 +49,32 @@ def _poly_residual(c: FArr, r: CArr) -> FArr:
     for i in range(c.shape[1]):
         s = s * ar + np.abs(c[:, i : i + 1])
     return np.asarray(np.abs(p) / np.where(s > 0, s, 1.0))
+
+
+def _poly_accuracy(c: FArr, r: CArr) -> FArr:
+    """Forward-error bound of each root implied by its backward error (see ``chareq``).
+
+    ``min_j (beta S / |c^(j)(r) / j!|)^(1/j)``, ``j = 1..3``, ``beta = max(residual, eps)``.
+    """
+    eps = float(np.finfo(float).eps)
+    _, dp = _poly_eval(c, r)
+    ar = np.abs(r)
+    s = np.zeros_like(ar)
+    for i in range(c.shape[1]):
+        s = s * ar + np.abs(c[:, i : i + 1])
+    beta = np.maximum(_poly_residual(c, r), eps)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        acc = np.where(s > 0, beta * s / np.abs(dp), 0.0)
+    sus = acc > 1e-9 * np.maximum(ar, 1.0)
+    if np.any(sus):
+        ii, jj = np.nonzero(sus)
+        t = _taylor(c[ii], r[ii, jj], 3)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for order in (2, 3):
+                acc[ii, jj] = np.minimum(
+                    acc[ii, jj], (beta[ii, jj] * s[ii, jj] / np.abs(t[order])) ** (1.0 / order)
+                )
+    return np.asarray(acc)
 
 
 def _poly_polish(c: FArr, r: CArr, iters: int = 6) -> tuple[CArr, FArr]:
@@ -165,7 +192,7 @@ def parameter_locus(
 
     if form == "polynomial":
 
-        def seeds(ps: FArr) -> tuple[CArr, None]:
+        def seeds(ps: FArr) -> tuple[CArr, None, FArr | None]:
             c = values(ps)
             c = c / c[:, :1]
             n = c.shape[1] - 1
@@ -175,9 +202,10 @@ def parameter_locus(
                 i = np.arange(n - 1)
                 comp[:, i + 1, i] = 1.0
             r = np.asarray(np.linalg.eigvals(comp), complex)
-            return _poly_polish(c, r)[0], None
+            r = _poly_polish(c, r)[0]
+            return r, None, _poly_accuracy(c, r)
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None]:
+        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None, FArr | None]:
             c = values(ps)
             c = c / c[:, :1]
             r, res = _poly_polish(c, guess)
@@ -188,7 +216,7 @@ def parameter_locus(
                 dr = np.abs(r[:, iu[0]] - r[:, iu[1]])
                 dg = np.abs(guess[:, iu[0]] - guess[:, iu[1]])
                 ok &= ~np.any(dr < 1e-3 * dg, axis=1)
-            return r, ok, None
+            return r, ok, None, _poly_accuracy(c, r)
 
         def residual(r: CArr, ps: FArr) -> FArr:
             c = values(ps)
@@ -196,13 +224,13 @@ def parameter_locus(
 
     else:
 
-        def seeds(ps: FArr) -> tuple[CArr, None]:
-            return np.asarray(np.linalg.eigvals(values(ps)), complex), None
+        def seeds(ps: FArr) -> tuple[CArr, None, FArr | None]:
+            return np.asarray(np.linalg.eigvals(values(ps)), complex), None, None
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None]:
-            r, _ = seeds(ps)
+        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None, FArr | None]:
+            r, _, _ = seeds(ps)
             perm = match(guess, r)
-            return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None
+            return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None, None
 
         def residual(r: CArr, ps: FArr) -> FArr:
             a = values(ps).astype(complex)
@@ -213,7 +241,7 @@ def parameter_locus(
             return np.asarray(smin / np.where(nrm > 0, nrm, 1.0))
 
     grid = np.linspace(lo, hi, n_initial)
-    first, _ = seeds(grid[:1])
+    first = seeds(grid[:1])[0]
     scale = max(float(np.max(np.abs(first))), float(np.max(np.abs(feats), initial=0.0)), 1e-300)
     prov = RootProvider(
         seeds=seeds, refine=refine, residual=residual, features=feats, scale=scale
