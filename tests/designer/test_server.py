@@ -33,3 +33,14 @@ def test_bad_arguments(kwargs: dict, match: str) -> None:
     loop = args.pop("loop")
     with pytest.raises(FlexctlError, match=match):
         serve(loop, **args)
+
+
+def test_port_in_use_is_a_one_line_error() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(FlexctlError, match="--port: cannot listen"):
+            serve("balloon", port=port, show=False, start=False)

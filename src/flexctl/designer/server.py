@@ -7,6 +7,7 @@ error rather than a broken page.
 
 from __future__ import annotations
 
+import errno
 from typing import Any
 
 from flexctl.designer.plant import LoopSpec, build_plant, loop_spec_from_name
@@ -78,17 +79,25 @@ def serve(
         # the user asked for another interface (e.g. 0.0.0.0): the page is then reached under
         # names we cannot know here, so accept any origin
         origins = ["*"]
-    server = pn.serve(
-        {APP_PATH: make_app_factory(spec)},
-        port=port,
-        address=host,
-        websocket_origin=origins,
-        show=False,
-        start=False,
-        title="flexctl designer",
-        verbose=False,
-        threaded=False,
-    )
+    try:
+        server = pn.serve(
+            {APP_PATH: make_app_factory(spec)},
+            port=port,
+            address=host,
+            websocket_origin=origins,
+            show=False,
+            start=False,
+            title="flexctl designer",
+            verbose=False,
+            threaded=False,
+        )
+    except OSError as exc:
+        port_problem = exc.errno in (errno.EADDRINUSE, errno.EACCES)
+        raise ParameterError(
+            "--port" if port_problem else "--host",
+            port if port_problem else host,
+            f"cannot listen on {host}:{port} ({exc.strerror or exc})",
+        ) from None
     url = url_for(host, server.port)
     print(f"flexctl designer: serving {spec.kind} loop at {url}", flush=True)
     if show:
