@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -275,6 +276,13 @@ class PwmParams:
                                  "must be > 0 on every axis")
         object.__setattr__(self, "torque_at_max_counts", _frozen(tq))
 
+    @cached_property
+    def counts_per_nm(self) -> NDArray[np.float64]:
+        """``max_counts / torque_at_max_counts`` per axis [counts / (N m)] (rule 4's factor)."""
+        out = self.max_counts / self.torque_at_max_counts
+        out.flags.writeable = False
+        return out
+
     @classmethod
     def from_constants(cls, constants: Mapping[str, Any], **overrides: Any) -> PwmParams:
         """Build from the parsed constants document (its ``[thrusters.pwm]`` table).
@@ -479,8 +487,7 @@ def torque_to_counts(torque_cmd: ArrayLike, pwm: PwmParams) -> NDArray[np.float6
     ndarray, shape (..., 3)
         ``torque_cmd / torque_at_max_counts * max_counts`` [counts], not rounded.
     """
-    t = np.asarray(torque_cmd, dtype=float)
-    return t * (pwm.max_counts / pwm.torque_at_max_counts)
+    return np.asarray(torque_cmd, dtype=float) * pwm.counts_per_nm
 
 
 def pwm_step(
@@ -515,31 +522,47 @@ def pwm_step(
     """
     res = np.asarray(residue, dtype=float)
     cmd = np.asarray(command_counts, dtype=float)
-    w = res + cmd
-    if not math.isfinite(float(np.sum(w))):
+    if not math.isfinite(float((res + cmd).sum())):
         for name, arr in (("command_counts", cmd), ("residue", res)):
             if not np.all(np.isfinite(arr)):
                 raise ParameterError(f"pwm.{name}", arr[~np.isfinite(arr)].flat[0],
                                      "must be finite")
+    total = None if fired_total is None else np.asarray(fired_total, dtype=np.int64)
+    return _pwm_step_unchecked(res, cmd, pwm, total)
+
+
+def _pwm_step_unchecked(
+    residue: NDArray[np.float64],
+    command_counts: NDArray[np.float64],
+    pwm: PwmParams,
+    fired_total: NDArray[np.int64] | None,
+) -> PwmResult:
+    """:func:`pwm_step` without the input checks (the one implementation of the five rules).
+
+    For the engine's hot loop: float64 arrays of shape (N, 3) known to be finite (the loop's
+    own residue and a controller's checked command), ``fired_total`` int64 (N, 6) or None.
+    """
+    w = residue + command_counts
     mag = np.abs(w)
-    positive = w > 0.0
     cut = mag > pwm.max_counts
     n = 2.0 * np.floor(0.5 * mag) if pwm.even_counts_only else np.floor(mag)
-    fire = (n >= max(pwm.min_counts, 1)) & ~cut
-    width = np.where(cut, float(pwm.max_counts), n * fire)
+    # rule 2 fires n >= min_counts; a cut width (rule 5) has n >= max_counts >= min_counts
+    fire_or_cut = n >= max(pwm.min_counts, 1)
+    fire = fire_or_cut & ~cut
+    width = np.minimum(n, float(pwm.max_counts))
+    width *= fire_or_cut
     if pwm.carry_rounding:
         kept = (mag - n) * np.sign(w)  # signed remainder of rule 1 (and of the fraction)
+        new_res = np.where(fire, kept, w)
     else:
-        kept = np.zeros_like(w)
-    new_res = np.where(fire, kept, np.where(cut, 0.0, w))
+        new_res = np.where(fire, 0.0, w)
+    new_res[cut] = 0.0
     iw = width.astype(np.int64)
     counts = np.empty(w.shape[:-1] + (N_THRUSTERS,), dtype=np.int64)
+    positive = w > 0.0
     counts[..., 0::2] = iw * positive
     counts[..., 1::2] = iw * ~positive
-    if fired_total is None:
-        total = counts.copy()
-    else:
-        total = np.asarray(fired_total, dtype=np.int64) + counts
+    total = counts.copy() if fired_total is None else fired_total + counts
     return PwmResult(counts=counts, residue=new_res, fired_total=total, cut=cut)
 
 

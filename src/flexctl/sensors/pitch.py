@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -108,22 +109,37 @@ class PitchSensorParams:
         kwargs.update(overrides)
         return cls(**kwargs)
 
-    @property
+    @cached_property
     def earth_sensor_lsb(self) -> float:
         """[rad]"""
         return float(np.deg2rad(self.earth_sensor_lsb_deg))
 
-    @property
+    @cached_property
     def riga_lsb(self) -> float:
         """[rad/s]"""
         return float(np.deg2rad(self.riga_lsb_deg_s))
 
-    @property
+    @cached_property
     def earth_sensor_sigma(self) -> float:
         """1-sigma Earth-sensor noise [rad]."""
         return float(np.deg2rad(self.earth_sensor_noise_3sigma_deg) / 3.0)
 
-    @property
+    @cached_property
+    def iru_angle_sigma(self) -> float:
+        """1-sigma IRU angle noise [rad] (roll and yaw)."""
+        return float(np.deg2rad(self.iru_angle_noise_3sigma_deg) / 3.0)
+
+    @cached_property
+    def iru_rate_sigma(self) -> float:
+        """1-sigma IRU rate noise [rad/s] (roll and yaw)."""
+        return float(np.deg2rad(self.iru_rate_noise_3sigma_deg_s) / 3.0)
+
+    @cached_property
+    def iru_ideal(self) -> bool:
+        """True when the IRU has no noise (its outputs are the true values)."""
+        return self.iru_angle_sigma == 0.0 and self.iru_rate_sigma == 0.0
+
+    @cached_property
     def riga_sigma(self) -> float:
         """1-sigma RIGA noise [rad/s]."""
         return float(np.deg2rad(self.riga_noise_3sigma_deg_s) / 3.0)
@@ -147,7 +163,12 @@ class IruMeasurement(NamedTuple):
 def quantize(x: ArrayLike, lsb: float) -> NDArray[np.float64]:
     """Mid-tread quantiser ``lsb * round_half_even(x / lsb)`` (same units as ``x`` and ``lsb``)."""
     step = v.positive("lsb", lsb)
-    return np.asarray(step * np.rint(np.asarray(x, dtype=float) / step))
+    return _quantize_unchecked(np.asarray(x, dtype=float), step)
+
+
+def _quantize_unchecked(x: NDArray[np.float64], lsb: float) -> NDArray[np.float64]:
+    """:func:`quantize` for a float array and an LSB known to be > 0 (hot loop)."""
+    return np.asarray(lsb * np.rint(x / lsb))
 
 
 def draw_pitch_noise(rng: np.random.Generator, n_cycles: int) -> NDArray[np.float64]:
@@ -202,9 +223,19 @@ def measure_pitch(
             if not np.all(np.isfinite(arr)):
                 raise ParameterError(f"sensors.{name}", arr[~np.isfinite(arr)].flat[0],
                                      "must be finite")
-    angle = quantize(th + params.earth_sensor_sigma * g[..., 0], params.earth_sensor_lsb)
-    rate = quantize(rt + params.orbit_rate_rad_s + params.riga_sigma * g[..., 1],
-                    params.riga_lsb)
+    return _measure_pitch_unchecked(th, rt, g, params)
+
+
+def _measure_pitch_unchecked(
+    pitch: NDArray[np.float64], pitch_rate: NDArray[np.float64], noise: NDArray[np.float64],
+    params: PitchSensorParams,
+) -> PitchMeasurement:
+    """:func:`measure_pitch` without the input checks (the one implementation of the sensor
+    model), for the engine's hot loop: finite float arrays of the documented shapes."""
+    angle = _quantize_unchecked(pitch + params.earth_sensor_sigma * noise[..., 0],
+                                params.earth_sensor_lsb)
+    rate = _quantize_unchecked(pitch_rate + params.orbit_rate_rad_s
+                               + params.riga_sigma * noise[..., 1], params.riga_lsb)
     return PitchMeasurement(angle=angle, rate=rate)
 
 
@@ -232,12 +263,21 @@ def measure_iru(
     """
     a = np.array(angle, dtype=float)
     r = np.array(rate, dtype=float)
-    s_a = np.deg2rad(params.iru_angle_noise_3sigma_deg) / 3.0
-    s_r = np.deg2rad(params.iru_rate_noise_3sigma_deg_s) / 3.0
-    if s_a == 0.0 and s_r == 0.0:
-        return IruMeasurement(angle=a, rate=r)
-    if noise is None:
+    if not params.iru_ideal and noise is None:
         raise ParameterError("sensors.iru_noise", None,
                              "samples are required when IRU noise is enabled", show_value=False)
-    g = np.asarray(noise, dtype=float)
-    return IruMeasurement(angle=a + s_a * g[..., 0, :], rate=r + s_r * g[..., 1, :])
+    g = None if params.iru_ideal else np.asarray(noise, dtype=float)
+    return _measure_iru_unchecked(a, r, params, g)
+
+
+def _measure_iru_unchecked(
+    angle: NDArray[np.float64], rate: NDArray[np.float64], params: PitchSensorParams,
+    noise: NDArray[np.float64] | None,
+) -> IruMeasurement:
+    """:func:`measure_iru` without checks or copies (hot loop): the ideal IRU returns its
+    inputs themselves; ``noise`` (N, 2, 2) is required unless ``params.iru_ideal``."""
+    if params.iru_ideal:
+        return IruMeasurement(angle=angle, rate=rate)
+    assert noise is not None
+    return IruMeasurement(angle=angle + params.iru_angle_sigma * noise[..., 0, :],
+                          rate=rate + params.iru_rate_sigma * noise[..., 1, :])
