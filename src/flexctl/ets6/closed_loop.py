@@ -44,9 +44,8 @@ from numpy.typing import NDArray
 from flexctl.actuators.thrusters import (
     PwmParams,
     ThrusterParams,
+    _pwm_step_unchecked,
     draw_thrust_forces,
-    pwm_step,
-    torque_to_counts,
 )
 from flexctl.actuators.wheels import (
     WheelParams,
@@ -61,7 +60,12 @@ from flexctl.ets6.controller import Controller, Measurements
 from flexctl.ets6.plant import N_INPUTS, THRUST_COLS, TORQUE_COLS, Ets6Plant, build_plant
 from flexctl.ets6.scenario import Scenario
 from flexctl.ets6.telemetry import Telemetry
-from flexctl.sensors.pitch import PitchSensorParams, draw_pitch_noise, measure_iru, measure_pitch
+from flexctl.sensors.pitch import (
+    PitchSensorParams,
+    _measure_iru_unchecked,
+    _measure_pitch_unchecked,
+    draw_pitch_noise,
+)
 from flexctl.sensors.pitch_filter import PitchFilterParams, pitch_filter_init, pitch_filter_step
 from flexctl.sim import Adaptive, Exact, InputProfile, RKGill, TickClock, simulate
 from flexctl.sim.integrators import Integrator
@@ -71,6 +75,12 @@ __all__ = ["Ets6Setup", "make_setup", "make_integrator", "run_closed_loop", "INT
 
 FloatArray = NDArray[np.float64]
 INTEGRATORS = ("exact", "rk-gill", "adaptive")
+_CHUNK = 64  # telemetry rows buffered by the loop between writes into the Telemetry arrays
+
+
+def _readonly(arr: NDArray[Any]) -> NDArray[Any]:
+    arr.setflags(write=False)
+    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +240,78 @@ class _Loop:
             self.cmd_rate = np.tile([0.0, setup.sensors.orbit_rate_rad_s, 0.0], (n, 1))
         self.cmd_new = np.concatenate(
             [[True], np.any(np.diff(self.cmd_table, axis=0) != 0.0, axis=1)])
+        # per-scenario constants of the hot loop (shared, read-only)
+        self.wheels_zero = not (self.wheel_speed.any() or self.momentum_cmd.any())
+        self.zeros4 = _readonly(np.zeros((n, 4)))
+        self.pulses0 = _readonly(np.zeros((n, 4), dtype=np.int64))
+        self.zeros3 = _readonly(np.zeros((n, 3)))
+        self.counts0 = _readonly(np.zeros((n, 6), dtype=np.int64))
+        self.u0 = _readonly(np.zeros((n, N_INPUTS)))
+        self.start6 = _readonly(np.zeros((n, 6)))
+        self.counts_per_nm = setup.pwm.counts_per_nm
+        self.orbit_ref = sc.pitch_orbit_reference
+        self.fixed_plant = sc.paddle_rate_deg_per_day == 0.0
+        # telemetry rows, buffered and written _CHUNK at a time by Telemetry.record (one call
+        # for many rows: the per-row cost of its array assembly is paid once per chunk)
+        ns = setup.plant0.plant.n_states
+        self.buf_k0 = 0
+        self.buf_n = 0
+        self.buf_x = np.zeros((_CHUNK, n, ns))
+        self.buf_torque = np.zeros((_CHUNK, n, 3))
+        self.buf_counts = np.zeros((_CHUNK, n, 6), dtype=np.int64)
+        self.buf_wheel = np.zeros((_CHUNK, n, 4))
+        self.buf_pulses = np.zeros((_CHUNK, n, 4), dtype=np.int64)
+        self.buf_pitch = np.zeros((_CHUNK, 4, n))  # estimate, rate estimate, sensor, RIGA
+        self.buf_pacc = np.zeros((_CHUNK, n, 6))
+        self.buf_mom = np.zeros((_CHUNK, n, 3))
+
+    def _log(self, k: int, x: FloatArray, torque: FloatArray, counts: NDArray[np.int64],
+             pulses: NDArray[np.int64], pitch: tuple[FloatArray, ...], pacc: FloatArray) -> None:
+        """Buffer telemetry row ``k`` (written to the Telemetry by :meth:`flush`)."""
+        j = self.buf_n
+        if j == 0:
+            self.buf_k0 = k
+        self.buf_x[j] = x
+        self.buf_torque[j] = torque
+        self.buf_counts[j] = counts
+        self.buf_wheel[j] = self.wheel_speed
+        self.buf_pulses[j] = pulses
+        bp = self.buf_pitch[j]
+        bp[0], bp[1], bp[2], bp[3] = pitch
+        self.buf_pacc[j] = pacc
+        if not self.fixed_plant:  # the momentum rows change with the paddle angle
+            ep = self.ep
+            nd = ep.n_dof
+            self.buf_mom[j] = (x[:, nd: 2 * nd] @ ep.momentum_rows.T
+                               + self.wheel_speed @ self.wheel_h)
+        self.buf_n = j + 1
+        if self.buf_n == _CHUNK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows into the telemetry (one :meth:`Telemetry.record` call)."""
+        m = self.buf_n
+        if m == 0:
+            return
+        k0, n, tel = self.buf_k0, self.n, self.tel
+        nd = self.ep.n_dof
+        x = self.buf_x[:m].reshape(m * n, -1)
+        wheel = self.buf_wheel[:m].reshape(m * n, 4)
+        if self.fixed_plant:
+            mom = x[:, nd: 2 * nd] @ self.ep.momentum_rows.T + wheel @ self.wheel_h
+        else:
+            mom = self.buf_mom[:m].reshape(m * n, 3)
+        pitch = self.buf_pitch[:m].transpose(1, 0, 2).reshape(4, m * n)
+        cmd = np.broadcast_to(self.cmd_table[k0: k0 + m, None, :], (m, n, 3)).reshape(m * n, 3)
+        rows = np.reshape(tel.data[k0: k0 + m], (1, m * n, tel.data.shape[2]), copy=False)
+        Telemetry(rows, tel.columns, n_dof=tel.n_dof).record(
+            0, x=x, command=cmd, torque_cmd=self.buf_torque[:m].reshape(m * n, 3),
+            counts=self.buf_counts[:m].reshape(m * n, 6), wheel_speed=wheel,
+            pulses=self.buf_pulses[:m].reshape(m * n, 4), pitch_est=pitch[0],
+            pitch_rate_est=pitch[1], pitch_sensor=pitch[2], riga=pitch[3],
+            pacc=self.buf_pacc[:m].reshape(m * n, 6), momentum=mom,
+        )
+        self.buf_n = 0
 
     def plant_update(self, t_ticks: int) -> Any:
         if self.setup.scenario.paddle_rate_deg_per_day == 0.0:
@@ -244,34 +326,38 @@ class _Loop:
         k = t_ticks // self.period_ticks
         setup, ep, n = self.setup, self.ep, self.n
         t_s = float(t_ticks) * self.clock.tick_s
+        rotated = True  # whether the wheels may have turned over the cycle just ended
         if self.pending_seg is not None:  # finish the wheels' previous cycle
             self.wheel_speed = self.pending_seg.speed[..., -1].copy()
             self.angle_inc = angle_increment(self.pending_seg)
             self.pending_seg = None
+            self.wheels_zero = not (self.wheel_speed.any() or self.momentum_cmd.any())
+        elif self.wheels_zero:  # idle wheels at rest: no rotation (wheel_speed is zero)
+            self.angle_inc = self.zeros4
+            rotated = False
         else:
-            self.angle_inc = self.wheel_speed * self.period_s if k else np.zeros((n, 4))
+            self.angle_inc = self.wheel_speed * self.period_s if k else self.zeros4
         nd = ep.n_dof
-        z, zd = x[:, :nd], x[:, nd: 2 * nd]
-        att, rate = z[:, 3:6], zd[:, 3:6]
+        att, rate = x[:, 3:6], x[:, nd + 3: nd + 6]
         pacc = x @ ep.pacc_from_x + self.u_end @ ep.pacc_from_u
         sens = setup.sensors
-        iru = measure_iru(att[:, 0::2], rate[:, 0::2], sens)  # roll and yaw
-        orbit_ref = setup.scenario.pitch_orbit_reference
+        iru = _measure_iru_unchecked(att[:, 0::2], rate[:, 0::2], sens, None)  # roll and yaw
+        orbit_ref = self.orbit_ref
         w_o = sens.orbit_rate_rad_s
         # the sensors see pitch relative to the orbit frame; the RIGA reads the inertial rate,
         # i.e. the relative rate plus the orbit rate (the bias the kernel adds)
         pitch_rel = att[:, 1] - w_o * t_s if orbit_ref else att[:, 1]
         rate_rel = rate[:, 1] - w_o if orbit_ref else rate[:, 1]
-        pm = measure_pitch(pitch_rel, rate_rel, self.noise[k], sens)
+        pm = _measure_pitch_unchecked(pitch_rel, rate_rel, self.noise[k], sens)
         if self.filt is None:
             self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
         self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
         pitch_est = self.filt.angle + w_o * t_s if orbit_ref else self.filt.angle
         pitch_rate_est = self.filt.rate + w_o if orbit_ref else self.filt.rate
-        wheels_idle = not (self.wheel_speed.any() or self.momentum_cmd.any())
-        if wheels_idle and not self.angle_inc.any():  # no rotation: no pulses (same result)
-            pulses = np.zeros((n, 4), dtype=np.int64)
-            measured_speed = np.zeros((n, 4))
+        wheels_idle = self.wheels_zero
+        if wheels_idle and not (rotated and self.angle_inc.any()):  # no pulses (same result)
+            pulses = self.pulses0
+            measured_speed = self.zeros4
         else:
             tacho = tacho_step(self.tacho_phase, self.angle_inc, setup.wheels)
             self.tacho_phase = tacho.phase
@@ -280,8 +366,12 @@ class _Loop:
             self.command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
             self.command.setflags(write=False)  # shared by the cycles with the same command
         command = self.command
-        att_m = np.column_stack((iru.angle[:, 0], pitch_est, iru.angle[:, 1]))
-        rate_m = np.column_stack((iru.rate[:, 0], pitch_rate_est, iru.rate[:, 1]))
+        att_m = np.empty((n, 3))
+        att_m[:, 0::2] = iru.angle
+        att_m[:, 1] = pitch_est
+        rate_m = np.empty((n, 3))
+        rate_m[:, 0::2] = iru.rate
+        rate_m[:, 1] = pitch_rate_est
         meas = Measurements(
             t_s=t_s,
             attitude_rad=att_m,
@@ -294,38 +384,58 @@ class _Loop:
             command_rate_rad_s=self.cmd_rate,
         )
         cmds, self.cstate = self.controller.step(self.cstate, meas)
-        torque_log = np.zeros((n, 3))
-        counts = np.zeros((n, 6), dtype=np.int64)
+        torque_log = self.zeros3
+        counts = self.counts0
         if cmds.thruster_torque_nm is not None:
-            tq = np.asarray(cmds.thruster_torque_nm, dtype=float)
-            torque_log += tq
-            pw = pwm_step(self.residue, torque_to_counts(tq, setup.pwm), setup.pwm,
-                          self.fired_total)
+            tq = _controller_output("thruster_torque_nm", cmds.thruster_torque_nm, n)
+            torque_log = tq
+            pw = _pwm_step_unchecked(self.residue, tq * self.counts_per_nm, setup.pwm,
+                                     self.fired_total)
             counts = pw.counts
             if apply:
                 self.residue, self.fired_total = pw.residue, pw.fired_total
         wheel_cmd = cmds.wheel_torque_nm
         seg = None
         if wheel_cmd is not None or not wheels_idle:
-            wtq = np.zeros((n, 3)) if wheel_cmd is None else np.asarray(wheel_cmd, dtype=float)
-            torque_log += wtq
+            wtq = self.zeros3 if wheel_cmd is None else _controller_output(
+                "wheel_torque_nm", wheel_cmd, n)
+            torque_log = torque_log + wtq
             wc = wheel_control_step(self.momentum_cmd, wtq, measured_speed, setup.wheels)
             if apply:
                 self.momentum_cmd = wc.momentum_cmd
+                self.wheels_zero = False  # recomputed when the wheels' cycle is finished
             seg = wheel_segment(self.wheel_speed, wc.motor_torque, self.period_s, setup.wheels)
-        self.tel.record(
-            k, x=x, command=command, torque_cmd=torque_log, counts=counts,
-            wheel_speed=self.wheel_speed, pulses=pulses, pitch_est=pitch_est,
-            pitch_rate_est=pitch_rate_est, pitch_sensor=pm.angle, riga=pm.rate, pacc=pacc,
-            momentum=zd @ ep.momentum_rows.T + self.wheel_speed @ self.wheel_h,
-        )
+        self._log(k, x, torque_log, counts, pulses,
+                  (pitch_est, pitch_rate_est, pm.angle, pm.rate), pacc)
         if self.fine_step is not None:
             self.tel.record_fine(t_ticks // self.fine_step, t_s, x)
         L = self.period_ticks
+        stop_thr = counts * float(self.count_ticks)
+        if seg is None and not self.dist:  # thrusters only: the pulses [0, counts) ms
+            prof = InputProfile.unchecked(L, self.u0, THRUST_COLS, self.forces, self.start6,
+                                          stop_thr)
+            if apply:
+                # on at the end of the cycle iff fired the whole period
+                u_end = np.zeros((n, N_INPUTS))
+                u_end[:, THRUST_COLS] = self.forces * (stop_thr >= L)
+                self.u_end = u_end
+        else:
+            prof = self._profile(t_s, seg, stop_thr)
+            if apply:
+                self.u_end = prof.value_at(L - 1e-3)
+        if apply:
+            self.pending_seg = seg
+            if self.tel.inputs is not None:
+                self.tel.inputs.append(prof)
+        return prof
+
+    def _profile(self, t_s: float, seg: Any, stop_thr: FloatArray) -> InputProfile:
+        """The cycle's input with wheel torque segments and disturbances (general case)."""
+        n, L, setup = self.n, self.period_ticks, self.setup
         cols = [THRUST_COLS]
         amp = [self.forces]
-        start = [np.zeros((n, 6))]
-        stop = [counts.astype(float) * self.count_ticks]
+        start = [self.start6]
+        stop = [stop_thr]
         if seg is not None:
             bounds, torque = body_torque_segments(seg, setup.wheels)  # (N, S+1) s, (N, S, 3)
             bt = np.minimum(bounds / self.period_s * L, L)
@@ -343,20 +453,27 @@ class _Loop:
                 amp.append(np.tile(tq3, (n, 1)))
                 start.append(np.full((n, 3), sa))
                 stop.append(np.full((n, 3), sb))
-        prof = InputProfile.unchecked(L, np.zeros((n, N_INPUTS)), np.concatenate(cols),
-                            np.concatenate(amp, axis=1), np.concatenate(start, axis=1),
-                            np.concatenate(stop, axis=1))
-        if apply:
-            self.pending_seg = seg
-            if len(cols) == 1:  # thrusters only: on at the end of the cycle iff fired 250 ms
-                u_end = np.zeros((n, N_INPUTS))
-                u_end[:, THRUST_COLS] = self.forces * (stop[0] >= L)
-                self.u_end = u_end
-            else:
-                self.u_end = prof.value_at(L - 1e-3)
-            if self.tel.inputs is not None:
-                self.tel.inputs.append(prof)
-        return prof
+        if len(cols) == 1:
+            return InputProfile.unchecked(L, self.u0, THRUST_COLS, self.forces, self.start6,
+                                          stop_thr)
+        return InputProfile.unchecked(L, np.zeros((n, N_INPUTS)), np.concatenate(cols),
+                                      np.concatenate(amp, axis=1), np.concatenate(start, axis=1),
+                                      np.concatenate(stop, axis=1))
+
+
+def _controller_output(name: str, value: Any, n: int) -> FloatArray:
+    """A controller's command as a finite float64 array broadcasting to (N, 3), checked at this
+    boundary (the kernels behind it run unchecked)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n, 3):
+        try:
+            np.broadcast_shapes(arr.shape, (n, 3))
+        except ValueError:
+            raise ParameterError(f"controller.{name}", arr.shape,
+                                 f"must broadcast to shape ({n}, 3)") from None
+    if not math.isfinite(float(arr.sum())):
+        raise ParameterError(f"controller.{name}", "values", "must be finite")
+    return arr
 
 
 def run_closed_loop(
@@ -426,4 +543,5 @@ def run_closed_loop(
         progress=progress, sample_ticks=sample, observer=observer,
     )
     loop.cycle(res.state.t_ticks, res.state.x, apply=False)  # final sample and log
+    loop.flush()
     return tel
