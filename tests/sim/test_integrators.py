@@ -111,6 +111,38 @@ def test_rkgill_cached_powers_equal_stepwise_tableau(hybrid_plant: LinearPlant, 
     np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-14)
 
 
+def test_rkgill_batch_superposition_equals_stepwise_tableau(hybrid_plant: LinearPlant,
+                                                           rng) -> None:
+    # every edge on the 2 ms grid: the batch path superposes the pulses on the cached step sums
+    prof = _pulse_profile(250_000, 5, rng, 2000)
+    x0 = 1e-3 * rng.standard_normal((5, hybrid_plant.n_states))
+    fast = RKGill(0.002).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    ref = RKGill(0.002, stepwise=True).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-14)
+    for i in range(5):  # and each row equals its one-run propagation (segment path)
+        one = InputProfile(prof.length, prof.u0[i: i + 1], prof.cols, prof.amp[i: i + 1],
+                           prof.start[i: i + 1], prof.stop[i: i + 1])
+        xi = RKGill(0.002).prepare(hybrid_plant, CLOCK).propagate(x0[i: i + 1], one, 0)
+        np.testing.assert_allclose(xi[0], fast[i], rtol=1e-10, atol=1e-15)
+
+
+def test_one_run_without_acting_pulses_is_the_base_input_map(hybrid_plant: LinearPlant,
+                                                             rng) -> None:
+    # zero-width and zero-amplitude pulses are skipped: the result is the pulse-free map
+    x0 = 1e-3 * rng.standard_normal((1, hybrid_plant.n_states))
+    u0 = 0.1 * rng.standard_normal((1, 3))
+    idle = InputProfile(250_000, u0, np.arange(3), [[0.5, 0.0, -0.2]],
+                        [[1000.0, 0.0, 5000.0]], [[1000.0, 9000.0, 5000.0]])
+    plain = InputProfile.constant(250_000, u0)
+    for integ in (Exact(), Exact(superpose=False), RKGill(0.002)):
+        a = integ.prepare(hybrid_plant, CLOCK).propagate(x0, idle, 0)
+        b = integ.prepare(hybrid_plant, CLOCK).propagate(x0, plain, 0)
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-18)
+    Phi, Gam = zoh_matrices(hybrid_plant.A, hybrid_plant.B, 0.25)
+    got = Exact().prepare(hybrid_plant, CLOCK).propagate(x0, idle, 0)
+    np.testing.assert_allclose(got[0], Phi @ x0[0] + Gam @ u0[0], rtol=1e-12, atol=1e-16)
+
+
 def test_rkgill_converges_at_fourth_order_against_exact(hybrid_plant: LinearPlant, rng) -> None:
     length = 1_000_000  # 1 s, edges at multiples of 16 ms so every step size sees them on-grid
     prof = _pulse_profile(length, 1, rng, 16_000)

@@ -225,6 +225,15 @@ def _segments(profile: InputProfile) -> list[tuple[float, float, FloatArray]]:
     ]
 
 
+def _live_pulses(profile: InputProfile) -> list[int]:
+    """Indices of the pulses of a one-run profile that act (non-zero width and amplitude)."""
+    width = np.subtract(profile.stop[0], profile.start[0])
+    if not np.count_nonzero(width):  # the common case (no firing): one cheap test
+        return []
+    live = np.flatnonzero((width != 0.0) & (profile.amp[0] != 0.0))
+    return [int(p) for p in live]
+
+
 class _LinearSegmentPropagator(Propagator):
     """Segment-by-segment propagation with cached (Phi, Gamma) per segment key."""
 
@@ -303,19 +312,20 @@ class ExactPropagator(_LinearSegmentPropagator):
         T = profile.length
         Phi, Gam = self.phi_gamma(T)
         out = x @ Phi.T
-        if profile.u0.any():
+        if np.count_nonzero(profile.u0):
             out = out + profile.u0 @ Gam.T
         P = profile.cols.shape[0]
         if P == 0:
             return out
         n_runs = profile.n_runs
-        if n_runs == 1:
+        if n_runs == 1:  # only the pulses that act (often none: a PWM cycle without firing)
+            live = _live_pulses(profile)
+            if not live:
+                return out
             acc = np.zeros(out.shape[1])
-            for p in range(P):
+            for p in live:
                 amp = profile.amp[0, p]
                 s, e = float(profile.start[0, p]), float(profile.stop[0, p])
-                if amp == 0.0 or s == e:
-                    continue
                 c = int(profile.cols[p])
                 acc += amp * (self.phi_gamma(T - s)[1][:, c] - self.phi_gamma(T - e)[1][:, c])
             return out + acc
@@ -338,6 +348,7 @@ class RKGillPropagator(_LinearSegmentPropagator):
         self._partial: dict[float, tuple[FloatArray, FloatArray]] = {}
         n, m = plant.n_states, plant.n_inputs
         self._pow: list[tuple[FloatArray, FloatArray]] = [(np.eye(n), np.zeros((n, m)))]
+        self._sums: FloatArray | None = None
 
     def step_matrices(self, length: float) -> tuple[FloatArray, FloatArray]:
         """RK step pair for one step of ``length`` ticks (cached)."""
@@ -356,6 +367,47 @@ class RKGillPropagator(_LinearSegmentPropagator):
             Pk, Sk = self._pow[-1]
             self._pow.append((Phi1 @ Pk, Phi1 @ Sk + Gam1))
         return self._pow[k]
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        """A period of ``K`` whole steps. One run: without acting pulses, the cached power pair
+        (bit-identical to the segment path), else segment by segment. A batch with every edge on
+        the step grid (PWM pulses at 2 ms): superposition on the cached sums
+        ``S_k = sum_{j<k} Phi_rk^j Gamma_rk`` (a pulse over steps ``[a, b)`` adds
+        ``amp (S_{K-a} - S_{K-b}) e_col``, algebraically the map of stepping through the
+        period, different by rounding); otherwise segment by segment over the union of edges."""
+        T, h = profile.length, self.step
+        if T % h:
+            return super().propagate(x, profile, t0_ticks)
+        K = T // h
+        PhiK, SK = self.powers(K)
+        if profile.n_runs == 1:
+            if _live_pulses(profile):  # pieces between the edges, as stepping (rare: firings)
+                return super().propagate(x, profile, t0_ticks)
+            out = x @ PhiK.T  # no pulse acts: K whole steps with the base input
+            if np.count_nonzero(profile.u0):
+                out = out + profile.u0 @ SK.T
+            return out
+        st, sp = profile.start / h, profile.stop / h
+        if not (np.all(st == np.floor(st)) and np.all(sp == np.floor(sp))):
+            return super().propagate(x, profile, t0_ticks)
+        out = x @ PhiK.T
+        if profile.u0.any():
+            out = out + profile.u0 @ SK.T
+        if profile.cols.size == 0:
+            return out
+        S = self.sums_table(K)  # (K + 1, m, n)
+        cols = profile.cols
+        g = S[K - st.astype(np.int64), cols] - S[K - sp.astype(np.int64), cols]  # (N, P, n)
+        return out + np.einsum("np,npk->nk", profile.amp, g)
+
+    def sums_table(self, k: int) -> FloatArray:
+        """``S_j^T`` for ``j = 0 .. k`` stacked, shape (k + 1, m, n) (cached)."""
+        tab = self._sums
+        if tab is None or tab.shape[0] <= k:
+            self.powers(k)
+            tab = np.stack([S.T for _, S in self._pow[: max(k + 1, len(self._pow))]])
+            self._sums = tab
+        return tab
 
     def segment(self, a: float, b: float) -> tuple[FloatArray, FloatArray]:
         h = self.step
