@@ -542,27 +542,41 @@ def _pwm_step_unchecked(
     For the engine's hot loop: float64 arrays of shape (N, 3) known to be finite (the loop's
     own residue and a controller's checked command), ``fired_total`` int64 (N, 6) or None.
     """
-    w = residue + command_counts
+    # ufunc calls with float operands: on (1, 3) arrays the call overhead is the cost
+    w = np.add(residue, command_counts)
     mag = np.abs(w)
-    cut = mag > pwm.max_counts
-    n = 2.0 * np.floor(0.5 * mag) if pwm.even_counts_only else np.floor(mag)
+    min_c = float(max(pwm.min_counts, 1))
+    if not np.count_nonzero(np.greater_equal(mag, min_c)):
+        # every |w| < min_counts <= max_counts: rule 3 everywhere (nothing fires, nothing is
+        # cut, the whole signed w is the residue), the usual cycle of a fine-pointing run
+        zero = np.zeros(w.shape[:-1] + (N_THRUSTERS,), dtype=np.int64)
+        total = zero if fired_total is None else fired_total.copy()
+        return PwmResult(counts=zero, residue=w, fired_total=total,
+                         cut=np.zeros(w.shape, dtype=bool))
+    max_c = float(pwm.max_counts)
+    cut = np.greater(mag, max_c)
+    if pwm.even_counts_only:
+        n = np.floor(np.multiply(mag, 0.5))
+        np.multiply(n, 2.0, out=n)  # 2 floor(|w| / 2): the even count at or below |w|
+    else:
+        n = np.floor(mag)
     # rule 2 fires n >= min_counts; a cut width (rule 5) has n >= max_counts >= min_counts
-    fire_or_cut = n >= max(pwm.min_counts, 1)
-    fire = fire_or_cut & ~cut
-    width = np.minimum(n, float(pwm.max_counts))
-    width *= fire_or_cut
+    fire_or_cut = np.greater_equal(n, min_c)
+    fire = np.greater(fire_or_cut, cut)  # fires and is not cut
+    width = np.fmin(n, max_c)
+    np.multiply(width, fire_or_cut, out=width)
     if pwm.carry_rounding:
-        kept = (mag - n) * np.sign(w)  # signed remainder of rule 1 (and of the fraction)
-        new_res = np.where(fire, kept, w)
+        # the signed remainder of rule 1 (and of the fraction): (|w| - n) sign(w)
+        new_res = np.where(fire, np.copysign(np.subtract(mag, n), w), w)
     else:
         new_res = np.where(fire, 0.0, w)
-    new_res[cut] = 0.0
+    np.copyto(new_res, 0.0, where=cut)
     iw = width.astype(np.int64)
     counts = np.empty(w.shape[:-1] + (N_THRUSTERS,), dtype=np.int64)
-    positive = w > 0.0
-    counts[..., 0::2] = iw * positive
-    counts[..., 1::2] = iw * ~positive
-    total = counts.copy() if fired_total is None else fired_total + counts
+    positive = np.greater(w, 0.0)
+    np.multiply(iw, positive, out=counts[..., 0::2])
+    np.multiply(iw, np.logical_not(positive), out=counts[..., 1::2])
+    total = counts.copy() if fired_total is None else np.add(fired_total, counts)
     return PwmResult(counts=counts, residue=new_res, fired_total=total, cut=cut)
 
 

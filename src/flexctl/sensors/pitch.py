@@ -168,7 +168,7 @@ def quantize(x: ArrayLike, lsb: float) -> NDArray[np.float64]:
 
 def _quantize_unchecked(x: NDArray[np.float64], lsb: float) -> NDArray[np.float64]:
     """:func:`quantize` for a float array and an LSB known to be > 0 (hot loop)."""
-    return np.asarray(lsb * np.rint(x / lsb))
+    return np.multiply(np.rint(np.divide(x, lsb)), lsb)
 
 
 def draw_pitch_noise(rng: np.random.Generator, n_cycles: int) -> NDArray[np.float64]:
@@ -232,10 +232,13 @@ def _measure_pitch_unchecked(
 ) -> PitchMeasurement:
     """:func:`measure_pitch` without the input checks (the one implementation of the sensor
     model), for the engine's hot loop: finite float arrays of the documented shapes."""
-    angle = _quantize_unchecked(pitch + params.earth_sensor_sigma * noise[..., 0],
-                                params.earth_sensor_lsb)
-    rate = _quantize_unchecked(pitch_rate + params.orbit_rate_rad_s
-                               + params.riga_sigma * noise[..., 1], params.riga_lsb)
+    # ufunc calls with float operands (cheapest on the (1,) arrays of a single run)
+    angle = _quantize_unchecked(
+        np.add(pitch, np.multiply(noise[..., 0], params.earth_sensor_sigma)),
+        params.earth_sensor_lsb)
+    rate = _quantize_unchecked(
+        np.add(np.add(pitch_rate, params.orbit_rate_rad_s),
+               np.multiply(noise[..., 1], params.riga_sigma)), params.riga_lsb)
     return PitchMeasurement(angle=angle, rate=rate)
 
 

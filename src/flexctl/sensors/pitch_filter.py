@@ -163,11 +163,13 @@ def pitch_filter_step(
     th = np.asarray(measured_angle, dtype=float)
     rt = np.asarray(measured_rate, dtype=float)
     half = 0.5 * params.dt
-    e = th - state.angle
-    xdot = params.K2 * e
-    x = state.x + (xdot + state.xdot) * half
-    rate = rt + params.K1 * e + x
-    angle = state.angle + (rate + state.rate) * half
+    # ufunc calls with float operands (cheapest on the (1,) arrays of a single run)
+    add, mul = np.add, np.multiply
+    e = np.subtract(th, state.angle)
+    xdot = mul(e, params.K2)
+    x = add(state.x, mul(add(xdot, state.xdot), half))
+    rate = add(add(rt, mul(e, params.K1)), x)
+    angle = add(state.angle, mul(add(rate, state.rate), half))
     return PitchFilterState(x=x, xdot=xdot, rate=rate, angle=angle)
 
 
