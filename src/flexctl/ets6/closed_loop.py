@@ -226,7 +226,7 @@ class _Loop:
         self.command: FloatArray | None = None
         self.wheel_h = setup.wheels.inertia * setup.wheels.distribution.T  # (4, 3) [N m s / rad/s]
         self.fine_step: int | None = None
-        self.u_end = np.zeros((n, N_INPUTS))
+        self.u_end: FloatArray = np.zeros((n, N_INPUTS))
         self.filt: Any = None
         self.cstate = controller.initial_state(n)
         self.dist = [d.window() for d in sc.disturbances]
@@ -339,7 +339,9 @@ class _Loop:
             self.angle_inc = self.wheel_speed * self.period_s if k else self.zeros4
         nd = ep.n_dof
         att, rate = x[:, 3:6], x[:, nd + 3: nd + 6]
-        pacc = x @ ep.pacc_from_x + self.u_end @ ep.pacc_from_u
+        pacc = x @ ep.pacc_from_x
+        if self.u_end is not self.u0:  # the input at the end of the last cycle was not zero
+            pacc = pacc + self.u_end @ ep.pacc_from_u
         sens = setup.sensors
         iru = _measure_iru_unchecked(att[:, 0::2], rate[:, 0::2], sens, None)  # roll and yaw
         orbit_ref = self.orbit_ref
@@ -416,9 +418,13 @@ class _Loop:
                                           stop_thr)
             if apply:
                 # on at the end of the cycle iff fired the whole period
-                u_end = np.zeros((n, N_INPUTS))
-                u_end[:, THRUST_COLS] = self.forces * (stop_thr >= L)
-                self.u_end = u_end
+                full = np.greater_equal(stop_thr, L)
+                if np.count_nonzero(full):
+                    u_end = np.zeros((n, N_INPUTS))
+                    u_end[:, THRUST_COLS] = self.forces * full
+                    self.u_end = u_end
+                else:
+                    self.u_end = self.u0
         else:
             prof = self._profile(t_s, seg, stop_thr)
             if apply:
