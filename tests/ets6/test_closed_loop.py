@@ -362,14 +362,95 @@ def test_thrust_lag_impulse_matches_the_lag_kernel(lag: float) -> None:
     np.testing.assert_allclose(h[-1] - h[0], imp[0] @ arm, rtol=1e-9, atol=1e-13)
 
 
-def test_different_rise_and_fall_lags_are_rejected() -> None:
+class _Sequence:
+    """Commands the given body torques on the thrusters, one per cycle, then nothing."""
+
+    def __init__(self, torques) -> None:
+        self.torques = np.asarray(torques, dtype=float)
+
+    def initial_state(self, n_runs: int) -> int:
+        return 0
+
+    def step(self, state: int, meas) -> tuple[Commands, int]:
+        tq = self.torques[state] if state < len(self.torques) else np.zeros(3)
+        return Commands(thruster_torque_nm=np.tile(tq, (meas.attitude_rad.shape[0], 1))), state + 1
+
+
+def _lag_setup(rise: float, fall: float, duration: float = 0.75):
     from flexctl.spacecraft import ets6_description
 
     desc = ets6_description()
     assert desc.thrusters is not None
-    thr = dataclasses.replace(desc.thrusters, rise_delay_s=0.01, fall_delay_s=0.02)
+    thr = dataclasses.replace(desc.thrusters, rise_delay_s=rise, fall_delay_s=fall)
+    sc = Scenario(duration_s=duration, thruster_force_dispersion=0.0, sensor_noise=False)
+    return make_setup(sc, dataclasses.replace(desc, thrusters=thr))
+
+
+def test_different_rise_and_fall_lags_match_the_closed_form_impulse() -> None:
+    # rise 10 ms, fall 30 ms: the lag rows switch at the 100 ms edge; the angular momentum
+    # change is the closed-form lagged impulse (rise while on, fall after) times the arm
+    from flexctl.actuators.thrusters import ThrusterParams, thrust_lag_impulse, thrust_lag_step
+    from flexctl.sim import SwitchedLinearPlant
+
+    rise, fall = 0.01, 0.03
+    setup = _lag_setup(rise, fall)
+    assert isinstance(setup.plant0.plant, SwitchedLinearPlant)
+    tel = run_closed_loop(setup, _OneShot([0.6036, 0.0, 0.0]), Exact())
+    df = tel.frame()
+    counts = df[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()
+    assert counts[0, 0] == 100 and counts[1:].sum() == 0
+    w = counts[0, 0] * 1e-3
+    p = ThrusterParams(setup.thrusters.positions, setup.thrusters.directions,
+                       rise_time_s=rise, fall_time_s=fall)
+    f = np.full((1, 6), setup.thrusters.nominal_force)
+    on = np.zeros((1, 6), dtype=bool)
+    on[0, 0] = True
+    imp = thrust_lag_impulse(p, f, np.zeros((1, 6)), on, w)
+    lvl = thrust_lag_step(p, f, np.zeros((1, 6)), on, w)
+    imp = imp + thrust_lag_impulse(p, f, lvl, np.zeros((1, 6), dtype=bool), 0.75 - w)
+    arm = np.cross(setup.thrusters.positions, -setup.thrusters.directions)  # (6, 3)
+    h = df[H_COLS].to_numpy()
+    np.testing.assert_allclose(h[-1] - h[0], imp[0] @ arm, rtol=1e-9, atol=1e-13)
+    # the slower fall leaves more impulse than an equal 10 ms lag would
+    eq = ThrusterParams(setup.thrusters.positions, setup.thrusters.directions,
+                        rise_time_s=rise, fall_time_s=rise)
+    lvl_eq = thrust_lag_step(eq, f, np.zeros((1, 6)), on, w)
+    imp_eq = thrust_lag_impulse(eq, f, np.zeros((1, 6)), on, w) + thrust_lag_impulse(
+        eq, f, lvl_eq, np.zeros((1, 6), dtype=bool), 0.75 - w)
+    assert imp[0, 0] > imp_eq[0, 0] * (1 + 1e-3)
+
+
+def test_different_rise_and_fall_lags_match_a_fine_step_reference() -> None:
+    # two PWM cycles with firings of different widths on three axes: exact (expm per on/off
+    # pattern) against the stepwise RK-Gill tableau at 20 us on the switched derivative
+    setup = _lag_setup(0.008, 0.02, duration=0.5)
+    ctl = _Sequence([[0.6, -0.5, 0.4], [-0.3, 0.9, -0.25]])
+    ref = run_closed_loop(setup, ctl, Exact(), capture_inputs=True)
+    assert ref.inputs is not None
+    fired = ref.frame()[[f"thruster_counts_{i}" for i in range(1, 7)]].to_numpy()[:-1]
+    assert np.count_nonzero(fired) == 6  # pulses of several widths on several thrusters
+    assert len(np.unique(fired[fired > 0])) == 6
+    plant = setup.plant0.plant
+    x0 = np.zeros((1, plant.n_states))
+    nd = setup.plant0.n_dof
+    out = []
+    for integ in (Exact(), RKGill(2e-5, stepwise=True)):
+        res = simulate(plant, integ, x0, duration_ticks=500_000, period_ticks=250_000,
+                       schedule=ref.inputs)
+        assert res.x is not None
+        out.append(res.x[-1, 0])
+    scale = np.abs(out[0]).max(axis=0)
+    np.testing.assert_allclose(out[1], out[0], rtol=1e-8, atol=1e-10 * scale)
+    # the thrust levels decayed with the fall constant after the pulses ended
+    lv = out[0][2 * nd:]
+    assert np.all(lv >= 0.0) and lv.max() > 0.0
+
+
+def test_a_lag_needs_both_rise_and_fall_constants() -> None:
     with pytest.raises(ParameterError, match="thrusters.fall_delay_s"):
-        make_setup(Scenario(duration_s=1.0), dataclasses.replace(desc, thrusters=thr))
+        _lag_setup(0.0, 0.02)
+    with pytest.raises(ParameterError, match="thrusters.fall_delay_s"):
+        _lag_setup(0.01, 0.0)
 
 
 def test_float32_telemetry_storage() -> None:

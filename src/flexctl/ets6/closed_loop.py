@@ -117,7 +117,8 @@ class Ets6Setup:
     def plant_at(self, t_s: float) -> Ets6Plant:
         """The plant at time ``t_s`` (paddle angle gamma(t))."""
         gamma = self.scenario.paddle_angle_rad(t_s)
-        return build_plant(assemble(self.description, gamma), self.thrusters, self.plant0.lag_s)
+        return build_plant(assemble(self.description, gamma), self.thrusters, self.plant0.lag_s,
+                           self.plant0.fall_s)
 
 
 def make_setup(scenario: Scenario, description: SpacecraftDescription | None = None) -> Ets6Setup:
@@ -143,10 +144,6 @@ def make_setup(scenario: Scenario, description: SpacecraftDescription | None = N
                          rise_time_s=t.rise_delay_s, fall_time_s=t.fall_delay_s)
     lag = thr.rise_time_s if scenario.thruster_lag_s is None else scenario.thruster_lag_s
     fall = thr.fall_time_s if scenario.thruster_lag_s is None else scenario.thruster_lag_s
-    if fall != lag:
-        raise ParameterError("thrusters.fall_delay_s", fall,
-                             f"must equal rise_delay_s ({lag:g} s): one lag time constant is "
-                             "simulated, not different rise and fall lags")
     period = scenario.control_period_s
     cycle_counts = round(period / (t.pwm.count_ms * 1e-3))
     pwm = PwmParams(count_s=t.pwm.count_ms * 1e-3, min_counts=t.pwm.min_counts,
@@ -174,7 +171,7 @@ def make_setup(scenario: Scenario, description: SpacecraftDescription | None = N
         raise ParameterError("initial.wheel_speed_rpm", list(scenario.initial_wheel_speed_rpm),
                              f"must be within +-{wmax:g} rpm")
     gamma0 = scenario.paddle_angle_rad(0.0)
-    plant0 = build_plant(assemble(d, gamma0), thr, lag)
+    plant0 = build_plant(assemble(d, gamma0), thr, lag, None if fall == lag else fall)
     return Ets6Setup(scenario, d, thr, pwm, wheels, sens, pf, plant0)
 
 

@@ -19,7 +19,7 @@ from flexctl.sim.integrators import (
     rk_step,
     zoh_matrices,
 )
-from flexctl.sim.plant import LinearPlant, NonlinearPlant
+from flexctl.sim.plant import LinearPlant, NonlinearPlant, SwitchedLinearPlant
 from flexctl.sim.profile import InputProfile
 from flexctl.sim.simulate import SimResult, SimState, simulate
 
@@ -27,6 +27,7 @@ __all__ = [
     "TickClock",
     "LinearPlant",
     "NonlinearPlant",
+    "SwitchedLinearPlant",
     "InputProfile",
     "ButcherTableau",
     "GILL",

@@ -46,7 +46,7 @@ from scipy.integrate import solve_ivp
 from flexctl._validate import one_of, positive
 from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
-from flexctl.sim.plant import LinearPlant, NonlinearPlant
+from flexctl.sim.plant import LinearPlant, Plant, SwitchedLinearPlant
 from flexctl.sim.profile import InputProfile
 
 __all__ = [
@@ -209,7 +209,7 @@ def zoh_matrices(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, F
 class Propagator:
     """Advances a batch of states over one :class:`InputProfile` (base class)."""
 
-    plant: LinearPlant | NonlinearPlant
+    plant: Plant
     clock: TickClock
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
@@ -338,6 +338,41 @@ class ExactPropagator(_LinearSegmentPropagator):
         return out + np.einsum("np,npk->nk", amp, g[0] - g[1])
 
 
+class SwitchedExactPropagator(Propagator):
+    """Exact propagation of a :class:`SwitchedLinearPlant`: segment by segment between the
+    input edges, each with the ZOH pair of ``A`` for the segment's on/off pattern (cached per
+    pattern and length). Batch rows are propagated one by one (each has its own edges)."""
+
+    def __init__(self, plant: SwitchedLinearPlant, clock: TickClock) -> None:
+        self.plant = plant
+        self.switched = plant
+        self.clock = clock
+        self.cache: dict[tuple[tuple[bool, ...], float], tuple[FloatArray, FloatArray]] = {}
+
+    def phi_gamma(self, pattern: tuple[bool, ...], length: float) -> tuple[FloatArray, FloatArray]:
+        """(Phi, Gamma) over ``length`` ticks with the switches in ``pattern`` (cached)."""
+        key = (pattern, length)
+        hit = self.cache.get(key)
+        if hit is None:
+            p = self.switched
+            hit = zoh_matrices(p.A_for(pattern), p.B, length * self.clock.tick_s)
+            self.cache[key] = hit
+        return hit
+
+    def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        out = np.empty_like(x)
+        for i in range(x.shape[0]):
+            row = InputProfile.unchecked(profile.length, profile.u0[i: i + 1], profile.cols,
+                                         profile.amp[i: i + 1], profile.start[i: i + 1],
+                                         profile.stop[i: i + 1])
+            xi = x[i: i + 1]
+            for a, b, u in _segments(row):
+                Phi, Gam = self.phi_gamma(self.switched.pattern(u[0]), b - a)
+                xi = xi @ Phi.T + u @ Gam.T
+            out[i] = xi[0]
+        return out
+
+
 class RKGillPropagator(_LinearSegmentPropagator):
     """RK step matrices from the tableau; cached powers for runs of whole steps."""
 
@@ -440,7 +475,7 @@ class StepwisePropagator(Propagator):
     """Generic tableau stepping (any plant): grid anchored at the period start, split at edges."""
 
     def __init__(
-        self, plant: LinearPlant | NonlinearPlant, clock: TickClock, step: int,
+        self, plant: Plant, clock: TickClock, step: int,
         tableau: ButcherTableau,
     ) -> None:
         self.plant = plant
@@ -467,7 +502,7 @@ class AdaptivePropagator(Propagator):
     """``solve_ivp`` over each piece between edges (batch flattened into one ODE)."""
 
     def __init__(
-        self, plant: LinearPlant | NonlinearPlant, clock: TickClock, method: str,
+        self, plant: Plant, clock: TickClock, method: str,
         rtol: float, atol: float,
     ) -> None:
         self.plant = plant
@@ -519,7 +554,7 @@ class RKGill:
     def __post_init__(self) -> None:
         positive("integrator.step", self.step)
 
-    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+    def prepare(self, plant: Plant, clock: TickClock) -> Propagator:
         """Propagator (with its caches) for ``plant``."""
         h = clock.period_ticks("integrator.step", self.step)
         if isinstance(plant, LinearPlant) and not self.stepwise:
@@ -546,8 +581,10 @@ class Exact:
     def __post_init__(self) -> None:
         positive("integrator.grid_s", self.grid_s)
 
-    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+    def prepare(self, plant: Plant, clock: TickClock) -> Propagator:
         """Propagator (with its expm cache) for ``plant``."""
+        if isinstance(plant, SwitchedLinearPlant):
+            return SwitchedExactPropagator(plant, clock)
         if not isinstance(plant, LinearPlant):
             raise ParameterError(
                 "integrator", "exact", "needs a linear plant (use Adaptive or RKGill)"
@@ -580,7 +617,7 @@ class Adaptive:
         positive("integrator.atol", self.atol)
         one_of("integrator.method", self.method, _IVP_METHODS)
 
-    def prepare(self, plant: LinearPlant | NonlinearPlant, clock: TickClock) -> Propagator:
+    def prepare(self, plant: Plant, clock: TickClock) -> Propagator:
         """Propagator for ``plant``."""
         return AdaptivePropagator(plant, clock, self.method, self.rtol, self.atol)
 

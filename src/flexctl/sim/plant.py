@@ -3,6 +3,9 @@
 A linear second-order model ``M z'' + D z' + K z = B u`` is turned into the first-order form
 ``x' = A x + B_x u`` with ``x = [z; z']``. Extra first-order states that integrate inputs (e.g.
 reaction-wheel speeds, ``w' = u / J``) are added with :meth:`LinearPlant.with_integrators`.
+:class:`SwitchedLinearPlant` is linear between input edges with a few diagonal entries of ``A``
+that depend on whether an input is on (e.g. thrust lags with different rise and fall time
+constants): still exact by the matrix exponential, one per on/off pattern and piece length.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from numpy.typing import NDArray
 from flexctl._validate import finite_array
 from flexctl.errors import ParameterError
 
-__all__ = ["LinearPlant", "NonlinearPlant", "Plant"]
+__all__ = ["LinearPlant", "SwitchedLinearPlant", "NonlinearPlant", "Plant"]
 
 FloatArray = NDArray[np.float64]
 
@@ -127,6 +130,91 @@ class LinearPlant:
 
 
 @dataclass(frozen=True, eq=False)
+class SwitchedLinearPlant:
+    """Linear plant whose ``A`` switches with the inputs: ``x' = A(u) x + B u``.
+
+    ``A(u)`` is ``A`` except that ``A[s_k, s_k] = off_values[k]`` while input
+    ``switch_cols[k]`` is zero (``s_k = switch_states[k]``). For a first-order thrust lag
+    ``l' = (u - l) / tau_rise`` while on and ``l' = -l / tau_fall`` while off: ``A[s, s] =
+    -1/tau_rise``, ``B[s, c] = 1/tau_rise`` and ``off_values = -1/tau_fall``. Between the input
+    edges the plant is LTI, so :class:`flexctl.sim.Exact` propagates it exactly (one ``expm``
+    per on/off pattern and piece length, cached).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        System matrix with every switch on [1/s].
+    B : ndarray, shape (n, m)
+        Input matrix.
+    switch_states : array_like of int, shape (r,)
+        States whose diagonal entry switches (distinct, in ``[0, n)``).
+    switch_cols : array_like of int, shape (r,)
+        The input column that switches each of them (in ``[0, m)``).
+    off_values : array_like, shape (r,)
+        ``A[s_k, s_k]`` while the input is zero [1/s].
+    """
+
+    A: FloatArray
+    B: FloatArray
+    switch_states: NDArray[np.int64]
+    switch_cols: NDArray[np.int64]
+    off_values: FloatArray
+
+    def __post_init__(self) -> None:
+        lin = LinearPlant(self.A, self.B)  # validates A and B
+        n, m = lin.n_states, lin.n_inputs
+        st = np.asarray(self.switch_states, dtype=np.int64).reshape(-1)
+        cols = np.asarray(self.switch_cols, dtype=np.int64).reshape(-1)
+        off = finite_array("plant.off_values", self.off_values, ndim=1)
+        r = st.shape[0]
+        if cols.shape != (r,) or off.shape != (r,):
+            raise ParameterError("plant.switch_cols/off_values", (cols.shape, off.shape),
+                                 f"must have {r} entries (one per switched state)")
+        if r and (st.min() < 0 or st.max() >= n or np.unique(st).size != r):
+            raise ParameterError("plant.switch_states", st.tolist(),
+                                 f"must be distinct states in [0, {n})")
+        if r and (cols.min() < 0 or cols.max() >= m):
+            raise ParameterError("plant.switch_cols", cols.tolist(), f"must be in [0, {m})")
+        for arr in (st, cols, off):
+            arr.setflags(write=False)
+        object.__setattr__(self, "A", lin.A)
+        object.__setattr__(self, "B", lin.B)
+        object.__setattr__(self, "switch_states", st)
+        object.__setattr__(self, "switch_cols", cols)
+        object.__setattr__(self, "off_values", off)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states n."""
+        return int(self.A.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs m."""
+        return int(self.B.shape[1])
+
+    def pattern(self, u: FloatArray) -> tuple[bool, ...]:
+        """On/off pattern (one bool per switch) of one input vector ``u`` (m,)."""
+        return tuple(bool(v) for v in (u[self.switch_cols] != 0.0))
+
+    def A_for(self, pattern: tuple[bool, ...]) -> FloatArray:
+        """``A`` for an on/off pattern (see :meth:`pattern`)."""
+        A = np.array(self.A)
+        for s, off, on in zip(self.switch_states, self.off_values, pattern, strict=True):
+            if not on:
+                A[s, s] = off
+        return A
+
+    def f(self, t: float, x: FloatArray, u: FloatArray) -> FloatArray:
+        """Derivative ``A(u) x + B u`` for a batch ``x`` (N, n), ``u`` (N, m)."""
+        dx = x @ self.A.T + u @ self.B.T
+        st = self.switch_states
+        off = u[:, self.switch_cols] == 0.0  # (N, r)
+        dx[:, st] += np.where(off, self.off_values - self.A[st, st], 0.0) * x[:, st]
+        return np.asarray(dx)
+
+
+@dataclass(frozen=True, eq=False)
 class NonlinearPlant:
     """General plant ``x' = f(t, x, u, p)``.
 
@@ -159,4 +247,4 @@ class NonlinearPlant:
         return np.asarray(self.fun(t, x, u, self.params), dtype=float)
 
 
-Plant = LinearPlant | NonlinearPlant
+Plant = LinearPlant | SwitchedLinearPlant | NonlinearPlant

@@ -21,14 +21,14 @@ from threadpoolctl import threadpool_limits
 from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
 from flexctl.sim.integrators import Integrator, Propagator
-from flexctl.sim.plant import LinearPlant, NonlinearPlant
+from flexctl.sim.plant import Plant
 from flexctl.sim.profile import InputProfile
 
 __all__ = ["SimState", "SimResult", "simulate"]
 
 FloatArray = NDArray[np.float64]
 Controller = Callable[[int, FloatArray], InputProfile]
-PlantUpdate = Callable[[int], "LinearPlant | NonlinearPlant | None"]
+PlantUpdate = Callable[[int], "Plant | None"]
 
 
 @dataclass
@@ -73,7 +73,7 @@ class SimResult:
 
 
 def simulate(
-    plant: LinearPlant | NonlinearPlant,
+    plant: Plant,
     integrator: Integrator,
     x0: FloatArray | None = None,
     *,
@@ -93,7 +93,7 @@ def simulate(
 
     Parameters
     ----------
-    plant : LinearPlant or NonlinearPlant
+    plant : LinearPlant, SwitchedLinearPlant or NonlinearPlant
         The plant (its state and input sizes fix ``n`` and ``m``).
     integrator : RKGill, Exact or Adaptive
         Integration strategy.
