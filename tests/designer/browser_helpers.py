@@ -54,6 +54,16 @@ def wait_attr_change(
     raise AssertionError(f"{selector}[{name}] stayed at {old}")
 
 
+def wait_no_error(page: Any, timeout_ms: int = 15000) -> None:
+    """Wait until the page shows no error message."""
+    t_end = time.monotonic() + timeout_ms / 1000
+    while time.monotonic() < t_end:
+        if error_text(page) == "":
+            return
+        page.wait_for_timeout(50)
+    raise AssertionError(f"error still shown: {error_text(page)!r}")
+
+
 def wait_gain(page: Any, expected: float, timeout_ms: int = 20000) -> None:
     """Wait until the displayed gain is ``expected`` (relative 1e-9)."""
     t_end = time.monotonic() + timeout_ms / 1000

@@ -36,6 +36,7 @@ from .browser_helpers import (
     wait_attr_change,
     wait_error,
     wait_gain,
+    wait_no_error,
     wait_revision,
 )
 from .conftest import DesignerServer
@@ -184,7 +185,7 @@ def test_malformed_input_shows_an_error_and_the_page_keeps_working(
     r = revision(page)
     set_text(page, "gain-entry", "2.5")
     wait_revision(page, r)
-    assert error_text(page) == ""
+    wait_no_error(page)
     assert gain(page) == 2.5
     _assert_same_poles(displayed_poles(page), _library_poles(2.5, _balloon_gains(page)))
     # a valid expression opens that loop; its poles match python-control

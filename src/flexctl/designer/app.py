@@ -19,6 +19,7 @@ import html
 import io
 import logging
 import math
+import queue
 import threading
 from typing import Any
 
@@ -110,8 +111,12 @@ def _set_if_changed(source: ColumnDataSource, data: dict[str, Any]) -> None:
     source.data = data
 
 
-def push_views(sources: dict[str, ColumnDataSource], v: ViewData) -> None:
-    """Copy ``v`` into the data sources (what a browser update costs on the server side)."""
+def push_views(sources: dict[str, ColumnDataSource], v: ViewData, draggable: bool = True) -> None:
+    """Copy ``v`` into the data sources (what a browser update costs on the server side).
+
+    ``draggable=False`` leaves the two sources the draw tool edits alone (while newer drag
+    positions are still being computed, the browser's are the current ones).
+    """
     sources["branches"].data = {
         "xs": [b[0] for b in v.branches],
         "ys": [b[1] for b in v.branches],
@@ -131,7 +136,8 @@ def push_views(sources: dict[str, ColumnDataSource], v: ViewData) -> None:
     for key, roots in (("comp_zeros", v.comp_zeros), ("comp_poles", v.comp_poles)):
         up = _upper(roots)
         low = roots[roots.imag < 0]
-        _set_if_changed(sources[key], {"x": list(up.real), "y": list(up.imag)})
+        if draggable:
+            _set_if_changed(sources[key], {"x": list(up.real), "y": list(up.imag)})
         sources[key + "_conj"].data = {"x": low.real, "y": low.imag}
     sources["cl_poles"].data = {"x": v.closed_loop_poles.real, "y": v.closed_loop_poles.imag}
     if v.pick is not None:
@@ -237,6 +243,86 @@ def _overlay_executor() -> concurrent.futures.ThreadPoolExecutor:
     return _EXECUTOR[0]
 
 
+def _compute(old: DesignState, new: DesignState) -> tuple[DesignState, ViewData | None]:
+    """The views of ``new`` (None for a refused edit: the old views stay valid).
+
+    An unexpected exception is logged and becomes an "internal error" message on ``old``.
+    """
+    if new.error is not None and new.revision == old.revision:
+        return new, None
+    try:
+        return new, compute_views(new, overlay=False)
+    except Exception as exc:  # noqa: BLE001 - a bug must not take the session down
+        _log.exception("designer: computing the views failed")
+        msg = f"internal error ({type(exc).__name__}: {exc}); edit ignored"
+        return dataclasses.replace(old, error=msg), None
+
+
+class _EditWorker:
+    """One thread per served session: applies the session's jobs in order, off the server's
+    event loop, and installs each result on the next tick. Consecutive drag positions of the
+    same root are collapsed to the latest."""
+
+    def __init__(self, app: DesignerApp, doc: Any) -> None:
+        self._app = app
+        self._doc = doc
+        self._state = app.state
+        self._jobs: queue.Queue[Any] = queue.Queue()
+        self._active = 0
+        self._lock = threading.Lock()
+        threading.Thread(target=self._run, name="designer-edits", daemon=True).start()
+        try:
+            pn.state.on_session_destroyed(lambda _ctx: self._jobs.put(None))
+        except Exception:  # noqa: BLE001 - no session hook: the daemon thread idles
+            _log.debug("designer: no session-destroyed hook")
+
+    def submit(self, job: Any, key: Any) -> None:
+        with self._lock:
+            self._active += 1
+        self._jobs.put((job, key))
+
+    def busy(self) -> bool:
+        with self._lock:
+            return self._active > 0
+
+    def _run(self) -> None:
+        while True:
+            item = self._jobs.get()
+            if item is None:
+                return
+            batch = [item]
+            while True:
+                try:
+                    nxt = self._jobs.get_nowait()
+                except queue.Empty:
+                    break
+                if nxt is None:
+                    return
+                batch.append(nxt)
+            kept = [b for i, b in enumerate(batch)
+                    if b[1] is None or i + 1 == len(batch) or batch[i + 1][1] != b[1]]
+            with self._lock:
+                self._active -= len(batch) - len(kept)  # superseded drag positions
+            for job, _key in kept:
+                old = self._state
+                try:
+                    new, views = _compute(old, job(old))
+                except Exception as exc:  # noqa: BLE001
+                    _log.exception("designer: edit failed")
+                    new, views = dataclasses.replace(old, error=f"internal error ({exc})"), None
+                self._state = new
+                with self._lock:
+                    self._active -= 1
+                    more = self._active > 0
+                self._doc.add_next_tick_callback(self._installer(new, views, more))
+
+    def _installer(self, new: DesignState, views: ViewData | None, more: bool) -> Any:
+        def install() -> None:
+            self._app._install(new, views, more)
+
+        return install
+
+
 def _loop_identity(loop: LoopSpec) -> tuple[Any, ...]:
     """The loop without its parameter overrides: a change here needs other widgets."""
     return (loop.kind, loop.expression, loop.axis, loop.form, loop.preset, loop.num, loop.den)
@@ -257,46 +343,55 @@ class DesignerApp:
         self.views: ViewData = compute_views(self.state, overlay=False)
         self.sources = make_sources()
         self._syncing = False
+        self._slider_driven = False
         self._overlay_pending = False
-        self._pending_moves: dict[tuple[str, int], MoveRoot] = {}
+        self._worker = _EditWorker(self, self._doc) if self._served() else None
         self._build()
         self.refresh(reset_ranges=True, views=self.views)
 
+    def _served(self) -> bool:
+        return self._doc is not None and self._doc.session_context is not None
+
     # ---- edits --------------------------------------------------------------------------
     def apply(self, edit: Edit) -> None:
-        """Apply one edit and refresh the page."""
-        self._set_state(update(self.state, edit))
+        """Apply one edit and refresh the page (through the session's worker when served)."""
+        key = ("move", edit.kind, edit.index) if isinstance(edit, MoveRoot) else None
+        self._submit(lambda st: update(st, edit), key)
 
-    def _set_state(self, new: DesignState) -> None:
+    def _submit(self, job: Any, key: Any = None) -> None:
+        """Run ``job(state) -> state`` and install the result with its views.
+
+        Served, the job and the view computation run in the session's worker thread (a long
+        locus must not block the server for the other sessions) and the result is installed on
+        the next tick; otherwise at once.
+        """
+        if self._worker is None:
+            new, views = _compute(self.state, job(self.state))
+            self._install(new, views, more_pending=False)
+        else:
+            self._worker.submit(job, key)
+
+    def _install(self, new: DesignState, views: ViewData | None, more_pending: bool) -> None:
+        """Make ``new`` the session's state and show it (``views`` None: keep the views)."""
         old = self.state
-        if new.error is not None and new.revision == old.revision:
-            self.state = new  # refused edit: same design, the views stay, the message shows
-            self.refresh()
-            return
-        try:
-            views = compute_views(new, overlay=False)
-        except Exception as exc:  # noqa: BLE001 - a bug must not take the session down
-            _log.exception("designer: computing the views failed")
-            self.state = dataclasses.replace(
-                old, error=f"internal error ({type(exc).__name__}: {exc}); edit ignored"
-            )
-            self.refresh()
-            return
         self.state = new
-        if _loop_identity(new.loop) != _loop_identity(old.loop):
+        if views is None:
+            self.refresh()
+        elif _loop_identity(new.loop) != _loop_identity(old.loop):
             self.views = views
             self._build()  # other widgets (balloon gains, parameter sliders) for the new loop
             self.layout.objects = list(self._layout.objects)
             self.refresh(reset_ranges=True, views=views)
         else:
-            self.refresh(reset_ranges=new.loop != old.loop, views=views)
+            self.refresh(reset_ranges=new.loop != old.loop, views=views,
+                         keep_draggable=more_pending)
+
+    def _set_state(self, new: DesignState) -> None:
+        """Replace the whole state (e.g. an imported design)."""
+        self._submit(lambda st: dataclasses.replace(new, revision=st.revision + 1))
 
     def _show_error(self, message: str) -> None:
-        def show() -> None:
-            self.state = dataclasses.replace(self.state, error=message)
-            self.refresh()
-
-        self._later(show)
+        self._submit(lambda st: dataclasses.replace(st, error=message))
 
     def _later(self, fn: Any) -> None:
         """Run ``fn`` on the next tick of the session's event loop (it then holds the document
@@ -311,7 +406,10 @@ class DesignerApp:
         """Apply an edit coming from a Panel widget (see :meth:`_later`)."""
         self._later(lambda: self.apply(edit))
 
-    def refresh(self, reset_ranges: bool = False, views: ViewData | None = None) -> None:
+    def refresh(
+        self, reset_ranges: bool = False, views: ViewData | None = None,
+        keep_draggable: bool = False,
+    ) -> None:
         """Push the views of the current state (``views``, or recomputed when stale) into the
         page.
 
@@ -323,7 +421,7 @@ class DesignerApp:
         if views is not None:
             self.views = views
             self._overlay_pending = self.state.robustness.parameter is not None
-        self._push(reset_ranges)
+        self._push(reset_ranges, keep_draggable)
         if self._overlay_pending:
             self._start_overlay(self.state)
 
@@ -356,11 +454,11 @@ class DesignerApp:
         self._overlay_pending = False
         self._push(False)
 
-    def _push(self, reset_ranges: bool) -> None:
+    def _push(self, reset_ranges: bool, keep_draggable: bool = False) -> None:
         v = self.views
         self._syncing = True
         try:
-            push_views(self.sources, v)
+            push_views(self.sources, v, draggable=not keep_draggable)
             if reset_ranges:
                 x0, x1, y0, y1 = v.extent
                 self.locus_fig.x_range.update(start=x0, end=x1)
@@ -399,7 +497,10 @@ class DesignerApp:
         if lk < self.gain_slider.start or lk > self.gain_slider.end:
             self.gain_slider.start = min(self.gain_slider.start, math.floor(lk))
             self.gain_slider.end = max(self.gain_slider.end, math.ceil(lk))
-        self.gain_slider.value = lk
+        # while the slider drives the gain it is the newest input itself: echoing an older,
+        # still-installing value back would make it jump
+        if not self._slider_driven:
+            self.gain_slider.value = lk
         self.gain_entry.value = f"{k:.6g}"
         gains = self.views.balloon_gains
         if gains is not None and self.state.error is None:
@@ -613,10 +714,12 @@ class DesignerApp:
     # ---- callbacks ------------------------------------------------------------------------
     def _on_slider(self, event: Any) -> None:
         if not self._syncing:
+            self._slider_driven = True
             self._edit(SetGain(10.0 ** float(event.new)))
 
     def _on_gain_text(self, event: Any) -> None:
         if not self._syncing:
+            self._slider_driven = False
             self._edit(SetGain(str(event.new)))
 
     def _on_k_apply(self, _event: Any) -> None:
@@ -707,6 +810,7 @@ class DesignerApp:
             if roots.size and np.min(((roots.real - x) / sx) ** 2
                                      + ((roots.imag - y) / sy) ** 2) < 0.02**2:
                 return
+        self._slider_driven = False
         self.apply(PickLocus(complex(x, y), scale=(sx, sy)))
 
     def _drag(self, kind: str, new: dict[str, Any]) -> None:
@@ -725,24 +829,10 @@ class DesignerApp:
             s = complex(float(xs[i]), float(ys[i]))
             target = complex(s.real, abs(s.imag)) if z.imag else complex(s.real, 0.0)
             if abs(target - z) > 1e-12 * max(1.0, abs(z)):
-                self._queue_move(MoveRoot(kind, i, s))
+                self.apply(MoveRoot(kind, i, s))
                 return
-        if not self._pending_moves:
+        if self._worker is None or not self._worker.busy():
             self.refresh()  # snap the sources back (e.g. a real root moved off the axis)
-
-    def _queue_move(self, edit: MoveRoot) -> None:
-        """Drag positions arrive faster than a locus is computed: keep the latest per root and
-        apply them on the next tick (at once without a server)."""
-        first = not self._pending_moves
-        self._pending_moves[(edit.kind, edit.index)] = edit
-        if first:
-            self._later(self._flush_moves)
-
-    def _flush_moves(self) -> None:
-        moves = list(self._pending_moves.values())
-        self._pending_moves.clear()
-        for edit in moves:
-            self.apply(edit)
 
     def _on_drag_zero(self, _attr: str, _old: Any, new: Any) -> None:
         self._drag("zero", new)
@@ -765,9 +855,8 @@ class DesignerApp:
         except FlexctlError as exc:
             self._show_error(str(exc))
             return
-        self._later(
-            lambda: self._set_state(dataclasses.replace(new, revision=self.state.revision + 1))
-        )
+        self._slider_driven = False
+        self._set_state(new)
 
     def _export_fig(self, fmt: str) -> io.BytesIO:
         return io.BytesIO(render_figure(self.views, fmt, title=build_plant(self.state.loop).label))
