@@ -124,3 +124,59 @@ def test_plant_slider_requirements_and_overlay_widgets() -> None:
     assert app.views.robust is not None and app.views.robust.parameter == "l"
     assert app.views.robust.factors[0] == pytest.approx(0.9)
     assert len(app.sources["robust"].data["xs"]) == 5 * len(app.views.branches)
+
+
+class _FakeDoc:
+    """Stands in for a served Bokeh document: next-tick callbacks are collected and run here."""
+
+    session_context = object()
+
+    def __init__(self) -> None:
+        import threading
+
+        self.callbacks: list = []
+        self.lock = threading.Lock()
+
+    def add_next_tick_callback(self, fn) -> None:  # noqa: ANN001
+        with self.lock:
+            self.callbacks.append(fn)
+
+    def run(self) -> int:
+        with self.lock:
+            fns, self.callbacks = self.callbacks, []
+        for fn in fns:
+            fn()
+        return len(fns)
+
+
+def test_served_edits_go_through_the_worker_in_order() -> None:
+    import time
+
+    from flexctl.designer.app import _EditWorker
+    from flexctl.designer.state import AddRoot, MoveRoot
+
+    doc = _FakeDoc()
+    app = DesignerApp(TEXTBOOK)
+    app._doc = doc  # as if served: edits go to a worker thread, results come back as ticks
+    app._worker = _EditWorker(app, doc)
+    app.apply(AddRoot("zero", "-3"))
+    targets = [complex(-3.0 - 0.1 * i, 0.0) for i in range(1, 11)]
+    for z in targets:
+        app.apply(MoveRoot("zero", 0, z))
+    app.apply(SetGain(2.0))
+    installs = 0
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end and (app._worker.busy() or doc.callbacks):
+        installs += doc.run()
+        time.sleep(0.01)
+    installs += doc.run()
+    assert app.state.zeros == (targets[-1],) and app.state.gain == 2.0
+    assert app.state.error is None
+    assert 3 <= installs <= 12  # the add, at least the last move, the gain; moves may collapse
+    # what the page shows is the final state, computed by the library
+    cl = control.poles(control.feedback(
+        control.tf(2.0 * np.poly([targets[-1].real]), [1.0, 3.0, 2.0, 0.0]), 1))
+    got = np.asarray(app.sources["cl_poles"].data["x"]) + 1j * np.asarray(
+        app.sources["cl_poles"].data["y"])
+    for p in cl:
+        assert np.min(np.abs(got - p)) < 1e-9 * max(1, abs(p))
