@@ -1,4 +1,3 @@
-# ruff: noqa: E402  (BLAS threads are pinned before NumPy is imported)
 """Benchmark: the simulation engine and the ETS-VI closed loop, against baselines, in one process.
 
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
@@ -16,24 +15,28 @@ Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
    (250 s: the baselines take minutes for 2500 s).
 4. Telemetry memory for 2500 s at 4 Hz.
 
-BLAS is pinned to one thread (before NumPy loads) for ours and the baselines alike: every matrix
-here is at most 49 x 49, and on a shared machine a multi-threaded OpenBLAS makes one ``expm``
-100x slower (measured: 12 ms against 0.1 ms under a load of 6 on 2 cores).
+BLAS threads: ``flexctl.sim.simulate`` limits BLAS to one thread itself (threadpoolctl) for the
+duration of a run, so no environment variable is needed; the baselines here run under the same
+limit (``threadpool_limits(1)``), fair to both: every matrix is at most 49 x 49, and on a shared
+machine a multi-threaded OpenBLAS makes one ``expm`` 100x slower (measured: 12 ms against 0.1 ms
+under a load of 6 on 2 cores). The script prints whether ``OPENBLAS_NUM_THREADS`` was set.
+
+Wall and CPU time: the machine is shared (about 7 processes compete for 2 cores), so wall times
+include the time the process waited for a core and vary with the load; the CPU time of this
+process (``time.process_time``) is the steadier measure of the work done, and is printed beside
+every wall figure. The issue's targets are stated in wall time on an unloaded machine.
 """
 
 from __future__ import annotations
 
-import os
-
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
 import argparse
+import os
 import time
 
 import control
 import numpy as np
 from scipy.integrate import solve_ivp
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
 from flexctl.sim import Adaptive, Exact, InputProfile, Propagator, RKGill, simulate
@@ -66,14 +69,15 @@ class _IoResponseProp(Propagator):
         return x
 
 
-def _best(fn, repeat: int) -> tuple[float, object]:
-    """Best wall time of ``repeat`` calls (and the last result)."""
-    best, out = np.inf, None
+def _best(fn, repeat: int) -> tuple[float, float, object]:
+    """Best wall and CPU times of ``repeat`` calls (and the last result)."""
+    best, cpu, out = np.inf, np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
-    return best, out
+        cpu = min(cpu, time.process_time() - c0)
+    return best, cpu, out
 
 
 def _best_cpu(fn, repeat: int) -> tuple[float, float]:
@@ -103,9 +107,14 @@ def closed_loop_section(duration: float, repeat: int) -> None:
     ]
     wheel = make_controller("pd-wheel", setup)
     rows.append(("wheel mode, exact", lambda: run_closed_loop(setup, wheel, Exact())))
-    for name, fn in rows:
+    targets = {0: 10_000.0, 1: 1_000.0}
+    for i, (name, fn) in enumerate(rows):
         wall, cpu = _best_cpu(fn, repeat)
-        print(f"{name:42s} {wall:10.3f} {duration / wall:12.0f} {cpu:9.3f} {duration / cpu:18.0f}")
+        line = f"{name:42s} {wall:10.3f} {duration / wall:12.0f} {cpu:9.3f} {duration / cpu:18.0f}"
+        if i in targets:
+            line += (f"   target {targets[i]:,.0f}x: wall {duration / wall / targets[i]:.2f}, "
+                     f"CPU {duration / cpu / targets[i]:.2f} of it")
+        print(line)
     short = min(duration, 100.0)
     sc_s = Scenario(duration_s=short)
     setup_s = make_setup(sc_s)
@@ -122,17 +131,19 @@ def full_logic_baselines(duration: float) -> None:
     pd = make_controller("pd", setup)
     cols = ["roll_deg", "pitch_deg", "yaw_deg"]
     print(f"\n== same closed loop, all logic, {duration:g} s: propagator swapped ==")
-    print(f"{'propagator':44s} {'wall [s]':>9s} {'x real time':>12s} {'ours faster':>12s} "
-          f"{'max |d att| [deg]':>18s}")
-    w0, ref = _best(lambda: run_closed_loop(setup, pd, Exact()), 2)
-    ref_att = ref.frame()[cols].to_numpy()
-    print(f"{'flexctl Exact':44s} {w0:9.3f} {duration / w0:12.0f} {1.0:12.1f} {0.0:18.1e}")
+    print(f"{'propagator':44s} {'wall [s]':>9s} {'CPU [s]':>8s} {'x real time':>12s} "
+          f"{'ours faster (wall, CPU)':>24s} {'max |d att| [deg]':>18s}")
+    w0, c0, ref = _best(lambda: run_closed_loop(setup, pd, Exact()), 2)
+    ref_att = ref.frame()[cols].to_numpy()  # type: ignore[attr-defined]
+    print(f"{'flexctl Exact':44s} {w0:9.3f} {c0:8.3f} {duration / w0:12.0f} {'1.0, 1.0':>24s} "
+          f"{0.0:18.1e}")
     for name, integ in (("solve_ivp DOP853 between edges (Adaptive)",
                          Adaptive(rtol=1e-8, atol=1e-12)),
                         ("control.input_output_response between edges", _IoResponse())):
-        w, tel = _best(lambda integ=integ: run_closed_loop(setup, pd, integ), 1)
-        d = float(np.max(np.abs(tel.frame()[cols].to_numpy() - ref_att)))
-        print(f"{name:44s} {w:9.3f} {duration / w:12.0f} {w / w0:12.1f} {d:18.1e}")
+        w, c, tel = _best(lambda integ=integ: run_closed_loop(setup, pd, integ), 1)
+        d = float(np.max(np.abs(tel.frame()[cols].to_numpy() - ref_att)))  # type: ignore[attr-defined]
+        ratio = f"{w / w0:.1f}, {c / c0:.1f}"
+        print(f"{name:44s} {w:9.3f} {c:8.3f} {duration / w:12.0f} {ratio:>24s} {d:18.1e}")
 
 
 def batch_section(duration: float, n_runs: int) -> None:
@@ -144,7 +155,8 @@ def batch_section(duration: float, n_runs: int) -> None:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call) ==")
     print(f"wall {wall:.2f} s: {n_runs * duration / wall:,.0f} simulated s per wall s; "
-          f"CPU {cpu:.2f} s: {n_runs * duration / cpu:,.0f} per CPU s; "
+          f"CPU {cpu:.2f} s: {n_runs * duration / cpu:,.0f} per CPU s (target 100,000: wall "
+          f"{n_runs * duration / wall / 1e5:.2f}, CPU {n_runs * duration / cpu / 1e5:.2f} of it); "
           f"telemetry {tel.data.nbytes / 1e6:.0f} MB")
 
 
@@ -205,16 +217,17 @@ def baseline_section(duration: float) -> None:
 
     print(f"\n== baselines: same 40-state plant, 4 Hz sampled PD, no actuator logic, "
           f"{duration:g} s ==")
-    print(f"{'method':36s} {'wall [s]':>9s} {'x real time':>12s} {'ours faster':>12s} "
-          f"{'max |d att| [rad]':>18s}")
-    w0, ref = _best(ours, 3)
-    print(f"{'flexctl simulate(Exact)':36s} {w0:9.3f} {duration / w0:12.0f} {1.0:12.1f} "
-          f"{0.0:18.1e}")
+    print(f"{'method':36s} {'wall [s]':>9s} {'CPU [s]':>8s} {'x real time':>12s} "
+          f"{'ours faster (wall, CPU)':>24s} {'max |d att| [rad]':>18s}")
+    w0, c0, ref = _best(ours, 3)
+    print(f"{'flexctl simulate(Exact)':36s} {w0:9.3f} {c0:8.3f} {duration / w0:12.0f} "
+          f"{'1.0, 1.0':>24s} {0.0:18.1e}")
     for name, fn in (("solve_ivp loop (RK45, rtol 1e-8)", ivp_loop),
                      ("control.input_output_response loop", ioresp_loop)):
-        w, got = _best(fn, 1)
+        w, c, got = _best(fn, 1)
         d = float(np.max(np.abs(np.asarray(got) - np.asarray(ref))))
-        print(f"{name:36s} {w:9.3f} {duration / w:12.0f} {w / w0:12.1f} {d:18.1e}")
+        ratio = f"{w / w0:.1f}, {c / c0:.1f}"
+        print(f"{name:36s} {w:9.3f} {c:8.3f} {duration / w:12.0f} {ratio:>24s} {d:18.1e}")
 
 
 def memory_section() -> None:
@@ -232,10 +245,18 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="shorter runs (250 s, batch of 20)")
     args = ap.parse_args()
     dur = 250.0 if args.quick else 2500.0
+    env = os.environ.get("OPENBLAS_NUM_THREADS")
+    blas = ", ".join(f"{i['internal_api']} {i['num_threads']} threads"
+                     for i in threadpool_info() if i["user_api"] == "blas")
+    print(f"OPENBLAS_NUM_THREADS {'= ' + env if env is not None else 'not set'} (BLAS: {blas}); "
+          "simulate() limits BLAS to 1 thread itself, the baselines run under the same limit")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores: wall times include "
+          "waiting for a core, CPU times (this process) are the steadier figure")
     closed_loop_section(dur, repeat=1 if args.quick else 2)
     batch_section(dur, 20 if args.quick else 100)
-    baseline_section(250.0 if args.quick else 2500.0)
-    full_logic_baselines(25.0 if args.quick else 250.0)
+    with threadpool_limits(limits=1, user_api="blas"):
+        baseline_section(250.0 if args.quick else 2500.0)
+        full_logic_baselines(25.0 if args.quick else 250.0)
     memory_section()
 
 

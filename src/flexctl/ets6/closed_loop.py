@@ -467,14 +467,14 @@ class _Loop:
 def _controller_output(name: str, value: Any, n: int) -> FloatArray:
     """A controller's command as a finite float64 array broadcasting to (N, 3), checked at this
     boundary (the kernels behind it run unchecked)."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (n, 3):
         try:
             np.broadcast_shapes(arr.shape, (n, 3))
         except ValueError:
             raise ParameterError(f"controller.{name}", arr.shape,
                                  f"must broadcast to shape ({n}, 3)") from None
-    if not math.isfinite(float(arr.sum())):
+    if not math.isfinite(np.add.reduce(arr, axis=None)):  # one reduction: NaN/inf shows
         raise ParameterError(f"controller.{name}", "values", "must be finite")
     return arr
 

@@ -100,9 +100,8 @@ class InputProfile:
         themselves (float64 / int64, the shapes and edge bounds of the class docstring). User
         input goes through the validating constructor."""
         obj = object.__new__(cls)
-        for name, val in (("length", length), ("u0", u0), ("cols", cols), ("amp", amp),
-                          ("start", start), ("stop", stop)):
-            object.__setattr__(obj, name, val)
+        # the fields of a frozen dataclass live in the instance dict: one update sets them all
+        obj.__dict__.update(length=length, u0=u0, cols=cols, amp=amp, start=start, stop=stop)
         return obj
 
     @property
