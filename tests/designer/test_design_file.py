@@ -91,3 +91,12 @@ F = '{"format": "flexctl-design", '
 def test_malformed_design_files(text: str, match: str) -> None:
     with pytest.raises(FlexctlError, match=match):
         design_file.loads(text)
+
+
+def test_ets6_design_round_trip() -> None:
+    from flexctl.designer.plant import loop_spec_from_name
+
+    s = update(initial_state(loop_spec_from_name("ets6-roll")), AddRoot("pole", "-2"))
+    back = design_file.loads(design_file.dumps(s))
+    assert back.loop == s.loop and back.zeros == s.zeros and back.poles == s.poles
+    assert back.gain == s.gain
