@@ -42,7 +42,6 @@ from flexctl.designer.state import (
     PickLocus,
     RemoveRoot,
     SetBalloonGains,
-    SetCompensator,
     SetGain,
     SetLoop,
     SetPlantParam,
@@ -860,8 +859,3 @@ class DesignerApp:
 
     def _export_fig(self, fmt: str) -> io.BytesIO:
         return io.BytesIO(render_figure(self.views, fmt, title=build_plant(self.state.loop).label))
-
-    # convenience for SetCompensator from outside (e.g. scripting)
-    def set_compensator(self, zeros: tuple[complex, ...], poles: tuple[complex, ...]) -> None:
-        """Replace the compensator roots."""
-        self.apply(SetCompensator(zeros, poles))

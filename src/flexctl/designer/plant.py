@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from flexctl._validate import finite, one_of, positive
+from flexctl._validate import one_of, positive
 from flexctl.errors import ParameterError
 
 __all__ = [
@@ -25,7 +25,6 @@ __all__ = [
     "Plant",
     "loop_spec_from_name",
     "build_plant",
-    "plant_parameter_names",
 ]
 
 LOOP_KINDS = ("balloon", "ets6", "expr", "coefficients")
@@ -254,13 +253,3 @@ def build_plant(spec: LoopSpec) -> Plant:
     if spec.kind in ("expr", "coefficients"):
         return _expr_plant(spec)
     return _ets6_plant(spec)
-
-
-def plant_parameter_names(spec: LoopSpec) -> tuple[str, ...]:
-    """Names of the plant parameters offered as sliders for ``spec``."""
-    return tuple(name for name, _ in build_plant(spec).parameters)
-
-
-def check_value(field_name: str, value: Any) -> float:
-    """Finite float or ParameterError (shared by the state layer)."""
-    return finite(field_name, value)
