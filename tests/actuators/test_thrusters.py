@@ -238,6 +238,39 @@ def test_pwm_matches_reference(commands, carry, even):
         assert residue[0, axis] == pytest.approx(ref_res, abs=1e-9)
 
 
+@settings(max_examples=150, deadline=None)
+@given(
+    commands=st.lists(
+        st.lists(st.floats(-45, 45, allow_nan=False), min_size=3, max_size=3),
+        min_size=1, max_size=40,
+    ),
+    min_counts=st.sampled_from([1, 7, 30, 31]),
+    carry=st.booleans(),
+    even=st.booleans(),
+)
+def test_pwm_small_commands_match_reference(commands, min_counts, carry, even):
+    # mostly cycles where nothing fires (the kernel's short cut), also with odd minimums
+    pwm = th.PwmParams(carry_rounding=carry, even_counts_only=even, min_counts=min_counts)
+    cmd = np.array(commands)
+    residue = np.zeros((1, 3))
+    total = np.zeros((1, 6), dtype=np.int64)
+    got = []
+    for c in cmd:
+        r = th.pwm_step(residue, c[None, :], pwm, total)
+        fast = th._pwm_step_unchecked(residue, c[None, :], pwm, total)  # the loop's entry
+        for a, b in zip(r, fast, strict=True):
+            np.testing.assert_array_equal(a, b)
+        residue, total = r.residue, r.fired_total
+        got.append(r.counts[0])
+    got_arr = np.array(got)
+    assert np.array_equal(total[0], got_arr.sum(axis=0))
+    for axis in range(3):
+        ref, ref_res = reference_pwm(cmd[:, axis].tolist(), carry, even, min_counts=min_counts)
+        assert got_arr[:, 2 * axis].tolist() == [p for p, _ in ref]
+        assert got_arr[:, 2 * axis + 1].tolist() == [m for _, m in ref]
+        assert residue[0, axis] == pytest.approx(ref_res, abs=1e-9)
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.lists(st.floats(-120, 120, allow_nan=False), min_size=1, max_size=60))
 def test_carry_conserves_impulse(commands):

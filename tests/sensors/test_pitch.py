@@ -106,3 +106,31 @@ def test_bad_input_named(constants):
     with pytest.raises(ParameterError, match="sensors.pitch"):
         ps.measure_pitch(np.array([np.nan]), np.zeros(1), np.zeros((1, 2)),
                          ps.PitchSensorParams())
+
+
+def test_unchecked_kernels_equal_the_checked_ones(rng):
+    # the hot loop's entry points are the same implementation, without the checks and copies
+    params = ps.PitchSensorParams()
+    th, rt = 1e-3 * rng.standard_normal(5), 1e-4 * rng.standard_normal(5)
+    g = rng.standard_normal((5, 2))
+    a = ps.measure_pitch(th, rt, g, params)
+    b = ps._measure_pitch_unchecked(th, rt, g, params)
+    np.testing.assert_array_equal(a.angle, b.angle)
+    np.testing.assert_array_equal(a.rate, b.rate)
+    # independent: the Earth sensor reads the LSB multiple nearest to pitch + sigma g
+    lsb, sig = math.radians(params.earth_sensor_lsb_deg), math.radians(0.05) / 3.0
+    want = np.array([lsb * round((t + sig * gi) / lsb) for t, gi in zip(th, g[:, 0], strict=True)])
+    np.testing.assert_allclose(a.angle, want, rtol=1e-15, atol=1e-18)
+    ang, rat = 1e-3 * rng.standard_normal((5, 2)), 1e-4 * rng.standard_normal((5, 2))
+    ideal = ps.measure_iru(ang, rat, params)
+    fast = ps._measure_iru_unchecked(ang, rat, params, None)
+    np.testing.assert_array_equal(ideal.angle, fast.angle)
+    assert ideal.angle is not ang and fast.angle is ang  # the public one copies
+    noisy = ps.PitchSensorParams(iru_angle_noise_3sigma_deg=0.003, iru_rate_noise_3sigma_deg_s=1e-4)
+    gi = rng.standard_normal((5, 2, 2))
+    a2 = ps.measure_iru(ang, rat, noisy, gi)
+    b2 = ps._measure_iru_unchecked(ang, rat, noisy, gi)
+    np.testing.assert_array_equal(a2.rate, b2.rate)
+    np.testing.assert_allclose(a2.angle - ang, math.radians(0.001) * gi[:, 0, :], rtol=1e-12)
+    with pytest.raises(ParameterError, match="sensors.iru_noise"):
+        ps.measure_iru(ang, rat, noisy)

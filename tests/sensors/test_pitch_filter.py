@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 import pytest
 
-import control
 from flexctl.errors import ParameterError
 from flexctl.sensors import pitch as ps
 from flexctl.sensors import pitch_filter as pf
