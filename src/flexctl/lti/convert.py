@@ -171,10 +171,10 @@ def _polished_roots(c: NDArray[np.float64]) -> NDArray[np.complex128]:
     """Roots of a real polynomial: ``np.roots``, Newton polish, repeated roots merged.
 
     A root of multiplicity ``mu`` of floating-point coefficients is split by rounding into a
-    cluster of radius about ``eps^(1/mu)``; a group of ``mu`` roots within ``10 eps^(1/mu)``
-    (relative) is replaced by its mean, which is accurate to O(eps) and is as good a root (in
-    backward error) as any member. Truly distinct roots that close cannot be told apart from
-    the coefficients anyway.
+    cluster of radius about ``eps^(1/mu)``; an isolated group of ``mu <= 4`` roots within
+    ``10 eps^(1/mu)`` (relative, and within 1 % of its distance to every other root) is replaced
+    by its mean, which is as good a root (in backward error) as any member. Truly distinct roots
+    that close cannot be told apart from the coefficients anyway.
     """
     if c.size <= 1:
         return np.zeros(0, complex)
@@ -192,20 +192,23 @@ def _polished_roots(c: NDArray[np.float64]) -> NDArray[np.complex128]:
     eps = float(np.finfo(float).eps)
     free = np.ones(r.size, bool)
     out = r.copy()
-    for mu in range(r.size, 1, -1):
+    for mu in range(min(r.size, 4), 1, -1):
         tol = 10.0 * eps ** (1.0 / mu)
         for i in range(r.size):
             if not free[i]:
                 continue
             scale = max(1.0, abs(r[i]))
             cand = np.flatnonzero(free & (np.abs(r - r[i]) <= 2 * tol * scale))
-            if cand.size < mu:
+            if cand.size != mu:
                 continue
-            grp = cand[np.argsort(np.abs(r[cand] - r[i]))][:mu]
-            m = np.mean(r[grp])
-            if np.max(np.abs(r[grp] - m)) <= tol * scale:
-                out[grp] = m
-                free[grp] = False
+            m = np.mean(r[cand])
+            radius = np.max(np.abs(r[cand] - m))
+            outside = np.delete(r, cand)
+            gap = float(np.min(np.abs(outside - m))) if outside.size else np.inf
+            # a split multiple root: tight, and well separated from every other root
+            if radius <= tol * scale and radius <= 0.01 * gap:
+                out[cand] = m
+                free[cand] = False
     return _symmetrise(out)
 
 

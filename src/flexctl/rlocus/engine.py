@@ -435,7 +435,7 @@ def root_locus_map(
         if limit is not None:
             k_end = limit * (1.0 - 1e-3)
         else:
-            for _ in range(60):
+            for _ in range(25):  # at most 4^25 ~ 1e15 times the first estimate
                 if _at_end(work, asy, seeds_fn(np.array([k_end]))[0][0], tol):
                     break
                 k_end *= 4.0
