@@ -88,3 +88,19 @@ def test_errors_name_the_field_and_the_rule(bad: object, match: str) -> None:
     with pytest.raises(ParameterError, match=match) as info:
         as_siso(bad)
     assert "\n" not in str(info.value)
+
+
+def test_split_repeated_roots_of_coefficients_are_merged() -> None:
+    # np.roots splits a triple root by ~eps^(1/3); the mean of the cluster is exact to rounding
+    s = as_siso(([1.0], np.poly([-5.18, -5.18, -5.18, -1.0])))
+    cluster = s.poles[np.abs(s.poles + 5.18) < 1e-3]
+    assert cluster.size == 3 and np.all(cluster == cluster[0])
+    assert abs(cluster[0] + 5.18) <= 1e-10
+
+
+def test_close_distinct_roots_are_not_merged() -> None:
+    # a lightly damped dipole-like pair 1e-3 apart and twenty spread poles stay distinct
+    poles = np.concatenate([[-1.0, -1.001], -np.geomspace(2.0, 30.0, 18)])
+    s = as_siso(([1.0], np.poly(poles)))
+    assert np.unique(np.round(s.poles, 12)).size == 20
+    assert np.allclose(np.sort(s.poles.real), np.sort(poles), rtol=1e-6)
