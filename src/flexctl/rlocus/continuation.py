@@ -98,11 +98,24 @@ def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
     best = d2.min(axis=2)
     if features.size:
         fx, fy = features.real, features.imag
+        yq = y
+        if _conjugate_symmetric(features):
+            # |r - f| over a conjugate-symmetric set equals |r' - f| over its upper half,
+            # r' = Re r + j |Im r|: half the work, same result
+            keep = fy >= 0
+            fx, fy = fx[keep], fy[keep]
+            yq = np.abs(y)
         e2 = np.square(x[:, :, None] - fx)
-        e2 += np.square(y[:, :, None] - fy)
+        e2 += np.square(yq[:, :, None] - fy)
         np.putmask(e2, e2 <= tol2, np.inf)
         np.minimum(best, e2.min(axis=2), out=best)
     return np.asarray(np.sqrt(best))
+
+
+def _conjugate_symmetric(f: CArr) -> bool:
+    """True if the multiset ``f`` equals its conjugate exactly."""
+    a = np.sort_complex(f)
+    return bool(np.array_equal(a, np.sort_complex(np.conj(f))))
 
 
 def _floor(sc: FArr, acc: FArr | None) -> FArr:

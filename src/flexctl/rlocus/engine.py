@@ -281,7 +281,12 @@ def _characteristic_gains(sys: SisoSystem) -> list[float]:
         rf = max(rf, 1e-3 * float(np.max(np.abs(feats), initial=0.0)))
         rf = rf if rf > 0 else 1.0
         out.append(rf**q / k)
-    return [x for x in out if np.isfinite(x) and x > 0]
+    vals = sorted(x for x in out if np.isfinite(x) and x > 0)
+    dedup: list[float] = []
+    for x in vals:  # conjugate poles/zeros give the same gain; keep one per 5 % band
+        if not dedup or x > 1.05 * dedup[-1]:
+            dedup.append(x)
+    return dedup
 
 
 def _at_end(sys: SisoSystem, asy: Asymptotes, r: CArr, end_tol: float) -> bool:
