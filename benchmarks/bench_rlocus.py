@@ -213,6 +213,27 @@ def _timed(fn, repeat: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
+def _cross_check_balloon() -> None:
+    """Compare the loops built here with ``flexctl.balloon.model.open_loop`` when available."""
+    try:
+        from flexctl.balloon import model
+        from flexctl.balloon.params import preset
+    except ImportError:
+        print("\n(flexctl.balloon.model not available: no cross-check of the balloon loops)")
+        return
+    p = preset("30cm")
+    pts = np.array([0.3j, 1j, 2.5 + 1j, 4j, 10j])
+    worst = 0.0
+    for form in ("simplified", "full"):
+        ref = model.open_loop(p, kc=1.0, compensator=None, form=form)
+        ours = balloon_loop(form, None)
+        a = np.array([complex(ref(x)) for x in pts])
+        b = np.array([complex(ours(x)) for x in pts])
+        worst = max(worst, float(np.max(np.abs(a - b) / np.abs(b))))
+    print(f"\ncross-check: the balloon loops (Gc = 1) built here agree with "
+          f"flexctl.balloon.model.open_loop to {worst:.1e} (relative, at 5 frequencies)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="timing runs per engine (median)")
@@ -264,6 +285,7 @@ def main() -> None:
         print(f"{name:34s} {n:3d} {len(ref):6d} | {1e3 * t_ours:9.1f} {1e3 * t_pc:8.1f} "
               f"{t_ours / t_pc:6.1f} | {ours.gains.size:8d} {len(pc.gains):6d} | {eo:>9s} "
               f"{ep:>9s} {rat:>9s}")
+    _cross_check_balloon()
     print("\ncpu = median CPU time per locus (ms), ratio = ours / pc; pts = samples (gains);")
     print("Kerr = worst relative crossing-gain error against the 50-digit reference; pc/ours =")
     print("python-control's error over ours (an exact 0 for ours is counted as 1.1e-16).")
