@@ -20,7 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "rlocus",
         help="root locus of a transfer function",
         description="Root locus of 1 + K L(s) = 0 for a transfer function given as text "
-        "(e.g. \"(s+2)/(s*(s^2+2*s+5))\") or as --num/--den coefficient lists.",
+        "(e.g. \"(s+2)/(s*(s^2+2*s+5))\") or as --num/--den coefficient lists. Text or lists "
+        "that start with '-' need '--' before EXPR or the '=' form: --num=-1,2.",
     )
     p.add_argument("expr", nargs="?", metavar="EXPR", help="transfer function of s, as text")
     p.add_argument("--num", help="numerator coefficients, highest power first: \"1,2\"")
