@@ -331,6 +331,18 @@ class ExactPropagator(_LinearSegmentPropagator):
             return out + acc
         # zero-width pulses contribute Gamma(T - s) - Gamma(T - s) = 0: no need to drop them
         cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
+        rows, ps = np.nonzero((stop != start) & (amp != 0.0))
+        if rows.size <= max(8, n_runs // 4):
+            # few pulses act (PWM batches: a few runs fire per cycle): each row as its one-run
+            # propagation (the same sum, in the same order), no gather over the whole batch
+            if not rows.size:
+                return out
+            acc = np.zeros_like(out)
+            for r, p in zip(rows.tolist(), ps.tolist(), strict=True):
+                c = int(cols[p])
+                acc[r] += amp[r, p] * (self.phi_gamma(T - float(start[r, p]))[1][:, c]
+                                       - self.phi_gamma(T - float(stop[r, p]))[1][:, c])
+            return out + acc
         if not start.any():  # every pulse starts with the period (PWM): Gamma(T) is shared
             out = out + amp @ Gam[:, cols].T
             return out - np.einsum("np,npk->nk", amp, self.gamma_columns(T - stop, cols))
