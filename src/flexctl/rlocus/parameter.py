@@ -10,7 +10,8 @@ the nearest other root, or to one of the optional fixed ``features``).
 Roots: polynomial form -- eigenvalues of the companion matrix, Newton-polished on the
 coefficients (residual = componentwise backward error
 ``|c(r)| / sum |c_i| |r|^i``); matrix form -- eigenvalues of the matrix (residual =
-``sigma_min(A - r I) / ||A||_2``, the normwise backward error of the eigenvalue).
+``||A v - r v|| / (||A||_2 ||v||)`` with the eigenvector ``v``, the normwise backward error of
+the eigenpair, an upper bound of ``sigma_min(A - r I) / ||A||_2``).
 """
 
 from __future__ import annotations
@@ -233,12 +234,20 @@ def parameter_locus(
             return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None, None
 
         def residual(r: CArr, ps: FArr) -> FArr:
-            a = values(ps).astype(complex)
-            n = a.shape[1]
-            shifted = a[:, None, :, :] - r[:, :, None, None] * np.eye(n)[None, None, :, :]
-            smin = np.linalg.svd(shifted, compute_uv=False)[..., -1]
-            nrm = np.linalg.norm(values(ps), ord=2, axis=(1, 2))[:, None]
-            return np.asarray(smin / np.where(nrm > 0, nrm, 1.0))
+            # normwise backward error of the eigenpairs: ||A v - r v|| / (||A||_2 ||v||)
+            a = values(ps)
+            w, v = np.linalg.eig(a)
+            perm = match(r, np.asarray(w, complex))
+            w = np.take_along_axis(w, perm, axis=1)
+            v = np.take_along_axis(v, perm[:, None, :], axis=2)
+            av = a.astype(complex) @ v
+            res = np.linalg.norm(av - v * w[:, None, :], axis=1)
+            vn = np.linalg.norm(v, axis=1)
+            nrm = np.linalg.norm(a, ord=2, axis=(1, 2))[:, None]
+            out = res / np.where(nrm * vn > 0, nrm * vn, 1.0)
+            # the eigenvalues r were matched to w (the same computation): account for any gap
+            gap = np.abs(r - w) / np.where(nrm > 0, nrm, 1.0)
+            return np.asarray(out + gap)
 
     grid = np.linspace(lo, hi, n_initial)
     first = seeds(grid[:1])[0]
