@@ -581,7 +581,9 @@ class Exact:
     Parameters
     ----------
     superpose : bool
-        Propagate a period by pulse superposition (default) or segment by segment.
+        Propagate a period by pulse superposition (default) or segment by segment. A
+        :class:`~flexctl.sim.SwitchedLinearPlant` is always propagated segment by segment (one
+        ``expm`` per on/off pattern and piece length).
     grid_s : float
         Edge grid [s] of the dense table used for batches (default 0.001 s, the PWM count);
         edges off the grid are still exact (cached per length instead).
