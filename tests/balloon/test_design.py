@@ -61,5 +61,5 @@ def test_nan_literal_and_bad_json(tmp_path: Path) -> None:
     f.write_text("{not json")
     with pytest.raises(ParameterError, match="not valid JSON"):
         load_design(f)
-    with pytest.raises(ParameterError, match="cannot read"):
+    with pytest.raises(ParameterError, match="cannot be read"):
         load_design(tmp_path / "missing.json")

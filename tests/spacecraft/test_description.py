@@ -173,7 +173,7 @@ def test_user_file_roundtrip(tmp_path, ets6):
 
 
 def test_load_errors(tmp_path):
-    with pytest.raises(ParameterError, match="cannot read"):
+    with pytest.raises(ParameterError, match="cannot be read"):
         load_description(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[body\nmass = 1")

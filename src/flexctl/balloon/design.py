@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flexctl._io import read_text
 from flexctl._validate import finite, one_of, positive
 from flexctl.balloon.compensator import Compensator
 from flexctl.balloon.model import FORMS
@@ -132,11 +133,7 @@ def design_from_dict(obj: Any) -> Design:
 
 def load_design(path: str | Path) -> Design:
     """Read a design file (JSON; NaN/Infinity literals are rejected)."""
-    fpath = Path(path)
-    try:
-        text = fpath.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError("--design", str(path), f"cannot read file ({exc.strerror})") from None
+    text = read_text(path, "--design")
 
     def bad_constant(name: str) -> float:
         raise ParameterError("design", name, "must not contain NaN or Infinity")

@@ -43,11 +43,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from flexctl._io import parse_toml, read_text
 from flexctl._validate import finite, nonnegative
 from flexctl.campaign.kinds import Kind, get_kind
 from flexctl.errors import ParameterError
@@ -550,20 +550,10 @@ def parse_spec(data: dict[str, Any]) -> CampaignSpec:
 
 def parse_spec_text(text: str, source: str = "spec") -> CampaignSpec:
     """Parse TOML text into a :class:`CampaignSpec` (see :func:`parse_spec`)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(
-            source, source, f"is not valid TOML ({exc})", show_value=False
-        ) from None
-    return parse_spec(data)
+    return parse_spec(parse_toml(text, source))
 
 
 def load_spec(path: str | Path) -> tuple[CampaignSpec, str]:
     """Read and validate a spec file; return the spec and the file's text."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError("SPEC", str(path), f"cannot be read ({exc.strerror})") from None
+    text = read_text(path, "SPEC")
     return parse_spec_text(text, source=str(path)), text

@@ -63,7 +63,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,6 +72,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexctl import _validate as v
+from flexctl._io import read_toml
 from flexctl.errors import ParameterError
 
 __all__ = [
@@ -450,12 +450,4 @@ def parse_scenario(data: Mapping[str, Any], base_dir: Path | None = None) -> Sce
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file (see the module docstring)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError("--scenario", str(p), f"cannot be read ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("--scenario", str(p), f"is not valid TOML ({exc})") from None
-    return parse_scenario(data, base_dir=p.parent)
+    return parse_scenario(read_toml(p, "--scenario"), base_dir=p.parent)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexctl import _validate as v
+from flexctl._io import read_toml
 from flexctl.errors import ParameterError
 
 __all__ = [
@@ -1071,18 +1072,7 @@ def parse_description(data: Mapping[str, Any]) -> SpacecraftDescription:
 
 def load_description(path: str | Path) -> SpacecraftDescription:
     """Read and validate a spacecraft description TOML file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError("--description", str(path), f"cannot read ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(
-            str(path), "", f"is not valid TOML ({exc})", show_value=False
-        ) from None
-    return parse_description(data)
+    return parse_description(read_toml(path, "--description"))
 
 
 @functools.cache
