@@ -63,8 +63,9 @@ from flexctl.ets6.telemetry import Telemetry
 from flexctl.sensors.pitch import (
     PitchSensorParams,
     _measure_iru_unchecked,
-    _measure_pitch_unchecked,
+    _measure_pitch_scaled,
     draw_pitch_noise,
+    scaled_pitch_noise,
 )
 from flexctl.sensors.pitch_filter import PitchFilterParams, pitch_filter_init, pitch_filter_step
 from flexctl.sim import Adaptive, Exact, InputProfile, RKGill, TickClock, simulate
@@ -212,6 +213,8 @@ class _Loop:
             noise.append(draw_pitch_noise(g_pitch, sc.n_cycles + 1))
         self.forces = np.stack(forces)  # (N, 6)
         self.noise = np.stack(noise, axis=1)  # (K+1, N, 2)
+        # the sensors' noise terms [rad], [rad/s] for every cycle, once per run
+        self.noise_angle, self.noise_rate = scaled_pitch_noise(self.noise, setup.sensors)
         self.residue = np.zeros((n, 3))
         self.fired_total = np.zeros((n, 6), dtype=np.int64)
         self.wheel_speed = np.tile(np.asarray(sc.initial_wheel_speed_rpm) * math.pi / 30.0,
@@ -347,7 +350,8 @@ class _Loop:
         # i.e. the relative rate plus the orbit rate (the bias the kernel adds)
         pitch_rel = att[:, 1] - w_o * t_s if orbit_ref else att[:, 1]
         rate_rel = rate[:, 1] - w_o if orbit_ref else rate[:, 1]
-        pm = _measure_pitch_unchecked(pitch_rel, rate_rel, self.noise[k], sens)
+        pm = _measure_pitch_scaled(pitch_rel, rate_rel, self.noise_angle[k], self.noise_rate[k],
+                                   sens)
         if self.filt is None:
             self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
         self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
@@ -409,14 +413,15 @@ class _Loop:
         if self.fine_step is not None:
             self.tel.record_fine(t_ticks // self.fine_step, t_s, x)
         L = self.period_ticks
-        stop_thr = counts * float(self.count_ticks)
+        fired = bool(np.count_nonzero(counts))
+        stop_thr = counts * float(self.count_ticks) if fired else self.start6  # pulse ends
         if seg is None and not self.dist:  # thrusters only: the pulses [0, counts) ms
             prof = InputProfile.unchecked(L, self.u0, THRUST_COLS, self.forces, self.start6,
                                           stop_thr)
             if apply:
                 # on at the end of the cycle iff fired the whole period
-                full = np.greater_equal(stop_thr, L)
-                if np.count_nonzero(full):
+                full = np.greater_equal(stop_thr, L) if fired else None
+                if full is not None and np.count_nonzero(full):
                     u_end = np.zeros((n, N_INPUTS))
                     u_end[:, THRUST_COLS] = self.forces * full
                     self.u_end = u_end

@@ -41,6 +41,7 @@ __all__ = [
     "draw_pitch_noise",
     "draw_iru_noise",
     "measure_pitch",
+    "scaled_pitch_noise",
     "measure_iru",
 ]
 
@@ -230,15 +231,31 @@ def _measure_pitch_unchecked(
     pitch: NDArray[np.float64], pitch_rate: NDArray[np.float64], noise: NDArray[np.float64],
     params: PitchSensorParams,
 ) -> PitchMeasurement:
-    """:func:`measure_pitch` without the input checks (the one implementation of the sensor
-    model), for the engine's hot loop: finite float arrays of the documented shapes."""
-    # ufunc calls with float operands (cheapest on the (1,) arrays of a single run)
-    angle = _quantize_unchecked(
-        np.add(pitch, np.multiply(noise[..., 0], params.earth_sensor_sigma)),
-        params.earth_sensor_lsb)
-    rate = _quantize_unchecked(
-        np.add(np.add(pitch_rate, params.orbit_rate_rad_s),
-               np.multiply(noise[..., 1], params.riga_sigma)), params.riga_lsb)
+    """:func:`measure_pitch` without the input checks, for the engine's hot loop: finite float
+    arrays of the documented shapes."""
+    return _measure_pitch_scaled(pitch, pitch_rate, *scaled_pitch_noise(noise, params), params)
+
+
+def scaled_pitch_noise(
+    noise: NDArray[np.float64], params: PitchSensorParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The noise terms of the Earth sensor [rad] and of the RIGA [rad/s]: ``sigma * g`` for the
+    standard-normal samples ``noise[..., 0]`` and ``noise[..., 1]`` (any leading shape, e.g.
+    all cycles of a run at once)."""
+    return (np.multiply(noise[..., 0], params.earth_sensor_sigma),
+            np.multiply(noise[..., 1], params.riga_sigma))
+
+
+def _measure_pitch_scaled(
+    pitch: NDArray[np.float64], pitch_rate: NDArray[np.float64], angle_noise: NDArray[np.float64],
+    rate_noise: NDArray[np.float64], params: PitchSensorParams,
+) -> PitchMeasurement:
+    """The sensor model (the one implementation): quantised ``pitch + angle_noise`` and
+    ``(pitch_rate + orbit rate) + rate_noise``, noise terms from :func:`scaled_pitch_noise`
+    (precomputed for a whole run by the engine)."""
+    angle = _quantize_unchecked(np.add(pitch, angle_noise), params.earth_sensor_lsb)
+    rate = _quantize_unchecked(np.add(np.add(pitch_rate, params.orbit_rate_rad_s), rate_noise),
+                               params.riga_lsb)
     return PitchMeasurement(angle=angle, rate=rate)
 
 
