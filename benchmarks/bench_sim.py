@@ -146,18 +146,18 @@ def full_logic_baselines(duration: float) -> None:
         print(f"{name:44s} {w:9.3f} {c:8.3f} {duration / w:12.0f} {ratio:>24s} {d:18.1e}")
 
 
-def batch_section(duration: float, n_runs: int) -> None:
+def batch_section(duration: float, n_runs: int, repeat: int) -> None:
     sc = Scenario(duration_s=duration)
     setup = make_setup(sc)
     pd = make_controller("pd", setup)
-    t0, c0 = time.perf_counter(), time.process_time()
-    tel = run_closed_loop(setup, pd, Exact(), seeds=list(range(n_runs)))
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call) ==")
+    wall, cpu = _best_cpu(lambda: run_closed_loop(setup, pd, Exact(), seeds=list(range(n_runs))),
+                          repeat)
+    tel = run_closed_loop(setup, pd, Exact(), seeds=[0])  # one run's telemetry, for the size
+    print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call, best of {repeat}) ==")
     print(f"wall {wall:.2f} s: {n_runs * duration / wall:,.0f} simulated s per wall s; "
           f"CPU {cpu:.2f} s: {n_runs * duration / cpu:,.0f} per CPU s (target 100,000: wall "
           f"{n_runs * duration / wall / 1e5:.2f}, CPU {n_runs * duration / cpu / 1e5:.2f} of it); "
-          f"telemetry {tel.data.nbytes / 1e6:.0f} MB")
+          f"telemetry {n_runs * tel.data.nbytes / 1e6:.0f} MB")
 
 
 def baseline_section(duration: float) -> None:
@@ -253,7 +253,7 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores: wall times include "
           "waiting for a core, CPU times (this process) are the steadier figure")
     closed_loop_section(dur, repeat=1 if args.quick else 2)
-    batch_section(dur, 20 if args.quick else 100)
+    batch_section(dur, 20 if args.quick else 100, repeat=1 if args.quick else 2)
     with threadpool_limits(limits=1, user_api="blas"):
         baseline_section(250.0 if args.quick else 2500.0)
         full_logic_baselines(25.0 if args.quick else 250.0)
