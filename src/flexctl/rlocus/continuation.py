@@ -194,6 +194,100 @@ def _collisions(
     return segs, ts
 
 
+def _insert(
+    prov: RootProvider,
+    st: _State,
+    seg: NDArray[np.intp],
+    ng: FArr,
+    max_rel_step: float,
+) -> None:
+    """Insert samples at parameters ``ng`` (sorted, unique), ``ng[i]`` inside segment ``seg[i]``.
+
+    Guesses: cubic Hermite from both ends' velocities (linear where they are not trustworthy)
+    along the current matching; Newton on the characteristic equation via ``prov.refine``, with
+    the eigenvalue seeds as fallback where it fails. The segment data of the new segments are
+    recomputed, the others carried over.
+    """
+    g, r, sc, vel, perm, ratio = st.g, st.r, st.sc, st.vel, st.perm, st.ratio
+    ga, gb = g[seg], g[seg + 1]
+    tt = ((ng - ga) / (gb - ga))[:, None]
+    pm = perm[seg]
+    a = r[seg]
+    b = np.take_along_axis(r[seg + 1], pm, axis=1)
+    guess = a + tt * (b - a)
+    if vel is not None:
+        # cubic Hermite predictor from the end velocities, where they are trustworthy
+        h = (gb - ga)[:, None]
+        lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
+        with np.errstate(invalid="ignore", over="ignore"):
+            va = vel[seg] * h
+            vb = np.take_along_axis(vel[seg + 1], pm, axis=1) * h
+            good = (np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
+                    & (np.abs(vb) <= lim))
+        va = np.where(good, va, 0)
+        vb = np.where(good, vb, 0)
+        t2 = tt * tt
+        t3 = t2 * tt
+        herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
+                + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
+        guess = np.where(good, herm, guess)
+    nr, ok, nvel, nacc = prov.refine(guess, ng)
+    if not np.all(ok):
+        fb = np.flatnonzero(~ok)
+        seeded, svel, sacc = prov.seeds(ng[fb])
+        pm = match(guess[fb], seeded)
+        nr[fb] = np.take_along_axis(seeded, pm, axis=1)
+        if nvel is not None and svel is not None:
+            nvel[fb] = np.take_along_axis(svel, pm, axis=1)
+        if nacc is not None and sacc is not None:
+            nacc[fb] = np.take_along_axis(sacc, pm, axis=1)
+    nsc = _floor(local_scales(nr, prov.features, prov.scale), nacc)
+    # merge
+    allg = np.concatenate([g, ng])
+    order = np.argsort(allg, kind="stable")
+    g = allg[order]
+    r = np.concatenate([r, nr])[order]
+    sc = np.concatenate([sc, nsc])[order]
+    if vel is not None and nvel is not None:
+        vel = np.concatenate([vel, nvel])[order]
+    is_new = np.concatenate([np.zeros(order.size - ng.size, bool), np.ones(ng.size, bool)])
+    is_new = is_new[order]
+    # old segment data carried over where both ends are old and adjacent in the new grid
+    new_perm = np.empty((g.size - 1, r.shape[1]), dtype=np.intp)
+    new_ratio = np.zeros(g.size - 1)
+    seg_new = is_new[:-1] | is_new[1:]
+    keep = np.flatnonzero(~seg_new)
+    # segment index in the old grid for a kept segment starting at new position i
+    old_index = np.cumsum(~is_new) - 1
+    new_perm[keep] = perm[old_index[keep]]
+    new_ratio[keep] = ratio[old_index[keep]]
+    recompute = np.flatnonzero(seg_new)
+    if recompute.size:
+        pm, rt = _segment_data(prov, g, r, sc, vel, recompute)
+        new_perm[recompute] = pm
+        new_ratio[recompute] = rt / max_rel_step
+    st.g, st.r, st.sc, st.vel, st.perm, st.ratio = g, r, sc, vel, new_perm, new_ratio
+
+
+@dataclass
+class _State:
+    """Samples of the continuation and the data of their segments (mutated by ``_insert``)."""
+
+    g: FArr
+    r: CArr
+    sc: FArr
+    vel: CArr | None
+    perm: NDArray[np.intp]
+    ratio: FArr
+
+
+#: Initial grids larger than this are seeded by eigenvalues at every ``_SEED_STRIDE``-th point
+#: only; the other points are inserted by continuation (Newton from Hermite guesses, with the
+#: eigenvalue fallback), which is several times cheaper per sample than an eigenvalue solve.
+_SEED_MIN = 24
+_SEED_STRIDE = 4
+
+
 def continue_roots(
     prov: RootProvider,
     grid: FArr,
@@ -204,14 +298,26 @@ def continue_roots(
     geometric: bool = True,
 ) -> ContinuationResult:
     """Run the adaptive continuation on the sorted parameter ``grid``; see the module docstring."""
-    g = np.asarray(grid, float)
+    g_all = np.asarray(grid, float)
+    if g_all.size > _SEED_MIN:
+        anchor = np.zeros(g_all.size, bool)
+        anchor[::_SEED_STRIDE] = True
+        anchor[-1] = True
+    else:
+        anchor = np.ones(g_all.size, bool)
+    g = g_all[anchor]
     r, vel, acc = prov.seeds(g)
     converged = False
     sc = _floor(local_scales(r, prov.features, prov.scale), acc)
     perm, ratio = _segment_data(prov, g, r, sc, vel, np.arange(g.size - 1))
-    ratio = ratio / max_rel_step
+    st = _State(g, r, sc, vel, perm, ratio / max_rel_step)
+    if not np.all(anchor):
+        rest = g_all[~anchor]
+        seg = np.searchsorted(g, rest) - 1
+        _insert(prov, st, seg, rest, max_rel_step)
     collision_passes = 0
     for _ in range(max_passes):
+        g, r, perm, ratio = st.g, st.r, st.perm, st.ratio
         # Segments narrower than 8 ulps of their parameter values are not split further; a jump
         # left there is two roots passing through a double root between the samples: insert the
         # collision point instead (where (r_i - r_j)^2, analytic and ~linear in p, vanishes).
@@ -244,68 +350,10 @@ def continue_roots(
         keep = (ng > np.minimum(ga, gb)) & (ng < np.maximum(ga, gb))
         if not np.any(keep):
             break
-        seg, ng, ga, gb = seg[keep], ng[keep], ga[keep], gb[keep]
+        seg, ng = seg[keep], ng[keep]
         ng, first = np.unique(ng, return_index=True)
-        seg, ga, gb = seg[first], ga[first], gb[first]
-        tt = ((ng - ga) / (gb - ga))[:, None]
-        pm = perm[seg]
-        a = r[seg]
-        b = np.take_along_axis(r[seg + 1], pm, axis=1)
-        guess = a + tt * (b - a)
-        if vel is not None:
-            # cubic Hermite predictor from the end velocities, where they are trustworthy
-            h = (gb - ga)[:, None]
-            lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
-            with np.errstate(invalid="ignore", over="ignore"):
-                va = vel[seg] * h
-                vb = np.take_along_axis(vel[seg + 1], pm, axis=1) * h
-                good = (np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
-                        & (np.abs(vb) <= lim))
-            va = np.where(good, va, 0)
-            vb = np.where(good, vb, 0)
-            t2 = tt * tt
-            t3 = t2 * tt
-            herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
-                    + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
-            guess = np.where(good, herm, guess)
-        nr, ok, nvel, nacc = prov.refine(guess, ng)
-        if not np.all(ok):
-            fb = np.flatnonzero(~ok)
-            seeded, svel, sacc = prov.seeds(ng[fb])
-            pm = match(guess[fb], seeded)
-            nr[fb] = np.take_along_axis(seeded, pm, axis=1)
-            if nvel is not None and svel is not None:
-                nvel[fb] = np.take_along_axis(svel, pm, axis=1)
-            if nacc is not None and sacc is not None:
-                nacc[fb] = np.take_along_axis(sacc, pm, axis=1)
-        nsc = _floor(local_scales(nr, prov.features, prov.scale), nacc)
-        # merge
-        allg = np.concatenate([g, ng])
-        order = np.argsort(allg, kind="stable")
-        g = allg[order]
-        r = np.concatenate([r, nr])[order]
-        sc = np.concatenate([sc, nsc])[order]
-        if vel is not None and nvel is not None:
-            vel = np.concatenate([vel, nvel])[order]
-        is_new = np.concatenate([np.zeros(order.size - ng.size, bool), np.ones(ng.size, bool)])
-        is_new = is_new[order]
-        # old segment data carried over where both ends are old and adjacent in the new grid
-        old_pos = np.flatnonzero(~is_new)
-        old_perm = np.empty((g.size - 1, r.shape[1]), dtype=np.intp)
-        old_ratio = np.zeros(g.size - 1)
-        seg_new = is_new[:-1] | is_new[1:]
-        keep = np.flatnonzero(~seg_new)
-        # segment index in the old grid for a kept segment starting at new position i
-        old_index = np.cumsum(~is_new) - 1
-        old_perm[keep] = perm[old_index[keep]]
-        old_ratio[keep] = ratio[old_index[keep]]
-        recompute = np.flatnonzero(seg_new)
-        if recompute.size:
-            pm, rt = _segment_data(prov, g, r, sc, vel, recompute)
-            old_perm[recompute] = pm
-            old_ratio[recompute] = rt / max_rel_step
-        perm, ratio = old_perm, old_ratio
-        del old_pos
+        _insert(prov, st, seg[first], ng, max_rel_step)
+    g, r, perm, ratio = st.g, st.r, st.perm, st.ratio
     # compose the matchings into continuous branches
     n = r.shape[1]
     ordered = np.empty_like(r)
