@@ -32,14 +32,19 @@ def test_lq_gain_solves_the_discrete_riccati_equation(desc):
     k = lqg.lq_gain(dm, w)
     aa, ba = delay_augment(dm.A, dm.B)
     th0 = math.radians(w.attitude_deg)
+    # Bryson scales per axis: roll and yaw common, pitch its own attitude and torque scales
+    th_ax = np.radians([w.attitude_deg, w.pitch_attitude_deg, w.attitude_deg])
+    wr = w.rate_bandwidth_rad_s
+    tq_ax = np.array([w.torque_nm, w.pitch_torque_nm, w.torque_nm])
     n = dm.n_states
     q = np.zeros_like(aa)
-    q[:n, :n] = (dm.C[:3].T @ dm.C[:3] / th0**2
-                 + dm.C[3:].T @ dm.C[3:] / (th0 * w.rate_bandwidth_rad_s) ** 2)
+    for i in range(3):
+        q[:n, :n] += (np.outer(dm.C[i], dm.C[i]) / th_ax[i] ** 2
+                      + np.outer(dm.C[3 + i], dm.C[3 + i]) / (th_ax[i] * wr) ** 2)
     nd = n // 2
     for j in range(nd + 3, n):  # modal-rate penalty, psi_0 = 200 theta_0
         q[j, j] += w.modal_weight / (200 * th0 * w.rate_bandwidth_rad_s) ** 2
-    r = np.eye(3) / w.torque_nm**2
+    r = np.diag(1.0 / tq_ax**2)
     s = sla.solve_discrete_are(aa, ba, q, r)
     k_ref = np.linalg.solve(r + ba.T @ s @ ba, ba.T @ s @ aa)
     np.testing.assert_allclose(k, k_ref, rtol=1e-6, atol=1e-9 * np.abs(k_ref).max())

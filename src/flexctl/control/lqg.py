@@ -84,6 +84,9 @@ class LqgWeights:
     reference_tau_s : float
         Attitude-command prefilter time constant [s] (0 = off), see
         :func:`flexctl.control.loop.reference_filter`.
+    pitch_attitude_deg, pitch_rate_bandwidth_rad_s, pitch_torque_nm : float or None
+        Pitch-axis overrides of ``attitude_deg`` [deg], ``rate_bandwidth_rad_s`` [rad/s] and
+        ``torque_nm`` [N m] (None = the common value).
     """
 
     n_modes: int = 4
@@ -97,6 +100,9 @@ class LqgWeights:
     modal_weight: float = 10.0
     modal_noise: float = 0.0
     reference_tau_s: float = 20.0
+    pitch_attitude_deg: float | None = 0.05
+    pitch_rate_bandwidth_rad_s: float | None = None
+    pitch_torque_nm: float | None = 0.4
 
     def __post_init__(self) -> None:
         if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, int) or (
@@ -114,6 +120,17 @@ class LqgWeights:
         v.nonnegative("lqg.modal_weight", self.modal_weight)
         v.nonnegative("lqg.modal_noise", self.modal_noise)
         v.nonnegative("lqg.reference_tau_s", self.reference_tau_s)
+        for name in ("pitch_attitude_deg", "pitch_rate_bandwidth_rad_s", "pitch_torque_nm"):
+            if getattr(self, name) is not None:
+                v.positive(f"lqg.{name}", getattr(self, name))
+
+    def axis_scales(self) -> tuple[Array, Array, Array]:
+        """Per-axis (roll, pitch, yaw) attitude scale [rad], rate scale [rad/s], torque [N m]."""
+        def pick(common: float, pitch: float | None) -> Array:
+            return np.array([common, common if pitch is None else pitch, common])
+        th = np.radians(pick(self.attitude_deg, self.pitch_attitude_deg))
+        wr = pick(self.rate_bandwidth_rad_s, self.pitch_rate_bandwidth_rad_s)
+        return th, th * wr, pick(self.torque_nm, self.pitch_torque_nm)
 
 
 def thruster_torque_map(desc: SpacecraftDescription) -> Array:
@@ -128,15 +145,17 @@ def lq_gain(dm: DesignModel, w: LqgWeights, af: Array | None = None, bf: Array |
     aa, ba = delay_augment(dm.A, dm.B, af, bf)
     n = dm.n_states
     th0 = math.radians(w.attitude_deg)
+    th_ax, rate_ax, torque_ax = w.axis_scales()
     c = dm.C
     rows = np.arange(3) if attitude_rows is None else attitude_rows
     q = np.zeros((aa.shape[0], aa.shape[0]))
-    q[:n, :n] = c[rows].T @ c[rows] / th0**2 + c[3:].T @ c[3:] / (th0 * w.rate_bandwidth_rad_s) ** 2
+    q[:n, :n] = (c[rows].T @ np.diag(1.0 / th_ax[rows] ** 2) @ c[rows]
+                 + c[3:].T @ np.diag(1.0 / rate_ax**2) @ c[3:])
     if w.modal_weight > 0.0 and dm.n_modes:
         nd = n // 2
         idx = np.arange(nd + 3, n)
         q[idx, idx] += w.modal_weight / (200.0 * th0 * w.rate_bandwidth_rad_s) ** 2
-    r = np.eye(3) / w.torque_nm**2
+    r = np.diag(1.0 / torque_ax**2)
     nn = np.zeros((aa.shape[0], 3))
     if q_extra is not None:
         q = q + q_extra
