@@ -38,6 +38,7 @@ __all__ = [
     "continue_roots",
     "local_scales",
     "match",
+    "sqdist",
     "ACCURACY_FACTOR",
 ]
 
@@ -89,27 +90,45 @@ class ContinuationResult:
 
 def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
     """Local scale of each root in each row of ``r`` (M, n): see the module docstring."""
-    x, y = r.real, r.imag
+    return _scales_and_gap(r, features, scale)[0]
+
+
+def _scales_and_gap(r: CArr, features: CArr, scale: float) -> tuple[FArr, FArr]:
+    """Local scales and the (unmasked) distance of each root to its nearest other root.
+
+    The second is the matching certificate's separation (see :func:`_segment_data`).
+    """
+    m, n = r.shape
     tol = 1e-7 * np.maximum(scale, np.abs(r))
-    tol2 = np.where(tol > 0, tol * tol, 1e-300)[:, :, None]
-    d2 = np.square(x[:, :, None] - x[:, None, :])
-    d2 += np.square(y[:, :, None] - y[:, None, :])
-    np.putmask(d2, d2 <= tol2, np.inf)
-    best = d2.min(axis=2)
+    tol2 = np.where(tol > 0, tol * tol, 1e-300)
+    d2 = sqdist(r, r)
+    if n > 1:
+        d2[:, np.arange(n), np.arange(n)] = np.inf
+    best = d2.min(axis=1)
+    gap = np.sqrt(best)
+    # coincident points (closer than tol, rare) are ignored: redo those rows with the mask
+    redo = np.flatnonzero(np.any(best <= tol2, axis=1))
+    if redo.size:
+        sub = d2[redo]
+        np.putmask(sub, sub <= tol2[redo][:, None, :], np.inf)
+        best[redo] = sub.min(axis=1)
     if features.size:
-        fx, fy = features.real, features.imag
-        yq = y
+        rq = r
+        fq = features
         if _conjugate_symmetric(features):
             # |r - f| over a conjugate-symmetric set equals |r' - f| over its upper half,
             # r' = Re r + j |Im r|: half the work, same result
-            keep = fy >= 0
-            fx, fy = fx[keep], fy[keep]
-            yq = np.abs(y)
-        e2 = np.square(x[:, :, None] - fx)
-        e2 += np.square(yq[:, :, None] - fy)
-        np.putmask(e2, e2 <= tol2, np.inf)
-        np.minimum(best, e2.min(axis=2), out=best)
-    return np.asarray(np.sqrt(best))
+            fq = features[features.imag >= 0]
+            rq = r.real + 1j * np.abs(r.imag)
+        e2 = sqdist(rq, np.broadcast_to(fq, (m, fq.size)))
+        eb = e2.min(axis=1)
+        redo = np.flatnonzero(np.any(eb <= tol2, axis=1))
+        if redo.size:
+            sub = e2[redo]
+            np.putmask(sub, sub <= tol2[redo][:, None, :], np.inf)
+            eb[redo] = sub.min(axis=1)
+        np.minimum(best, eb, out=best)
+    return np.asarray(np.sqrt(best)), np.asarray(gap)
 
 
 def _conjugate_symmetric(f: CArr) -> bool:
@@ -125,15 +144,32 @@ def _floor(sc: FArr, acc: FArr | None) -> FArr:
     return np.asarray(np.maximum(sc, ACCURACY_FACTOR * acc))
 
 
+def sqdist(a: CArr, b: CArr) -> FArr:
+    """``out[s, j, i] = |a[s, i] - b[s, j]|^2`` (S, m, n), from real arithmetic.
+
+    Cheaper than complex ``abs``; the layout puts ``b`` on axis 1 because NumPy reduces along a
+    middle axis (elementwise over the last) much faster than along a short last axis.
+    """
+    d2 = a.real[:, None, :] - b.real[:, :, None]
+    d2 *= d2
+    e = a.imag[:, None, :] - b.imag[:, :, None]
+    e *= e
+    d2 += e
+    return np.asarray(d2)
+
+
 def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
     """Optimal assignment per row: ``perm[s, i]`` = index in ``nxt[s]`` matched to ``pred[s, i]``.
+
+    Where every predicted root's nearest neighbour (squared distance, same argmin) is distinct,
+    that choice is already optimal; ``linear_sum_assignment`` on ``|pred - nxt|`` runs only for
+    the other rows.
     """
-    cost = np.abs(pred[:, :, None] - nxt[:, None, :])
-    am = np.argmin(cost, axis=2)
+    am = np.argmin(sqdist(pred, nxt), axis=1)
     n = pred.shape[1]
     good = np.all(np.sort(am, axis=1) == np.arange(n)[None, :], axis=1)
     for s in np.flatnonzero(~good):
-        _, cols = linear_sum_assignment(cost[s])
+        _, cols = linear_sum_assignment(np.abs(pred[s][:, None] - nxt[s][None, :]))
         am[s] = cols
     return np.asarray(am)
 
@@ -150,12 +186,33 @@ def _predict(
 
 
 def _segment_data(
-    prov: RootProvider, g: FArr, r: CArr, sc: FArr, vel: CArr | None, idx: NDArray[np.intp],
+    prov: RootProvider,
+    st: _State,
+    idx: NDArray[np.intp],
+    cand: NDArray[np.intp] | None = None,
 ) -> tuple[NDArray[np.intp], FArr]:
-    """Matching and step ratio of segments ``idx`` (segment k joins samples k and k+1)."""
-    v = None if vel is None else vel[idx]
+    """Matching and step ratio of segments ``idx`` (segment k joins samples k and k+1).
+
+    ``cand`` (optional, one permutation per segment) is the matching implied by how the samples
+    were made (continuation keeps the branch order). It is accepted for a segment when every
+    predicted root is closer to its candidate than half the distance from that candidate to the
+    nearest other root of the next sample: then, by the triangle inequality, each predicted
+    root's unique nearest neighbour is its candidate, and a permutation of unique nearest
+    neighbours is the optimal assignment. Only the other segments go through :func:`match`.
+    """
+    g, r, sc = st.g, st.r, st.sc
+    v = None if st.vel is None else st.vel[idx]
     pred = _predict(prov, r[idx], g[idx], g[idx + 1], v, sc[idx])
-    perm = match(pred, r[idx + 1])
+    if cand is None:
+        perm = match(pred, r[idx + 1])
+    else:
+        perm = np.array(cand, dtype=np.intp, copy=True)
+        with np.errstate(invalid="ignore"):
+            d = np.abs(pred - np.take_along_axis(r[idx + 1], perm, axis=1))
+            ok = np.all(d < 0.5 * np.take_along_axis(st.gap[idx + 1], perm, axis=1), axis=1)
+        bad = np.flatnonzero(~ok)
+        if bad.size:
+            perm[bad] = match(pred[bad], r[idx[bad] + 1])
     nxt = np.take_along_axis(r[idx + 1], perm, axis=1)
     disp = np.abs(nxt - r[idx])
     sc_next = np.take_along_axis(sc[idx + 1], perm, axis=1)
@@ -208,7 +265,8 @@ def _insert(
     the eigenvalue seeds as fallback where it fails. The segment data of the new segments are
     recomputed, the others carried over.
     """
-    g, r, sc, vel, perm, ratio = st.g, st.r, st.sc, st.vel, st.perm, st.ratio
+    g, r, sc, gap, vel = st.g, st.r, st.sc, st.gap, st.vel
+    perm, ratio = st.perm, st.ratio
     ga, gb = g[seg], g[seg + 1]
     tt = ((ng - ga) / (gb - ga))[:, None]
     pm = perm[seg]
@@ -235,19 +293,21 @@ def _insert(
     if not np.all(ok):
         fb = np.flatnonzero(~ok)
         seeded, svel, sacc = prov.seeds(ng[fb])
-        pm = match(guess[fb], seeded)
-        nr[fb] = np.take_along_axis(seeded, pm, axis=1)
+        fpm = match(guess[fb], seeded)
+        nr[fb] = np.take_along_axis(seeded, fpm, axis=1)
         if nvel is not None and svel is not None:
-            nvel[fb] = np.take_along_axis(svel, pm, axis=1)
+            nvel[fb] = np.take_along_axis(svel, fpm, axis=1)
         if nacc is not None and sacc is not None:
-            nacc[fb] = np.take_along_axis(sacc, pm, axis=1)
-    nsc = _floor(local_scales(nr, prov.features, prov.scale), nacc)
+            nacc[fb] = np.take_along_axis(sacc, fpm, axis=1)
+    nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale)
+    nsc = _floor(nsc, nacc)
     # merge
     allg = np.concatenate([g, ng])
     order = np.argsort(allg, kind="stable")
     g = allg[order]
     r = np.concatenate([r, nr])[order]
     sc = np.concatenate([sc, nsc])[order]
+    gap = np.concatenate([gap, ngap])[order]
     if vel is not None and nvel is not None:
         vel = np.concatenate([vel, nvel])[order]
     is_new = np.concatenate([np.zeros(order.size - ng.size, bool), np.ones(ng.size, bool)])
@@ -261,12 +321,22 @@ def _insert(
     old_index = np.cumsum(~is_new) - 1
     new_perm[keep] = perm[old_index[keep]]
     new_ratio[keep] = ratio[old_index[keep]]
+    st.g, st.r, st.sc, st.gap, st.vel = g, r, sc, gap, vel
     recompute = np.flatnonzero(seg_new)
     if recompute.size:
-        pm, rt = _segment_data(prov, g, r, sc, vel, recompute)
-        new_perm[recompute] = pm
+        # candidate matchings: a new sample's roots are in the branch order of the left end of
+        # the segment it was inserted in; the right end is in that order through ``pm``
+        n = r.shape[1]
+        pm_at = np.zeros((g.size, n), dtype=np.intp)
+        pm_at[np.flatnonzero(is_new)] = pm
+        right_new = is_new[recompute + 1]
+        cand = np.where(right_new[:, None], np.arange(n)[None, :], pm_at[recompute])
+        left_old = ~is_new[recompute]
+        cand[left_old] = np.arange(n)[None, :]
+        pmr, rt = _segment_data(prov, st, recompute, cand)
+        new_perm[recompute] = pmr
         new_ratio[recompute] = rt / max_rel_step
-    st.g, st.r, st.sc, st.vel, st.perm, st.ratio = g, r, sc, vel, new_perm, new_ratio
+    st.perm, st.ratio = new_perm, new_ratio
 
 
 @dataclass
@@ -276,6 +346,7 @@ class _State:
     g: FArr
     r: CArr
     sc: FArr
+    gap: FArr
     vel: CArr | None
     perm: NDArray[np.intp]
     ratio: FArr
@@ -308,9 +379,11 @@ def continue_roots(
     g = g_all[anchor]
     r, vel, acc = prov.seeds(g)
     converged = False
-    sc = _floor(local_scales(r, prov.features, prov.scale), acc)
-    perm, ratio = _segment_data(prov, g, r, sc, vel, np.arange(g.size - 1))
-    st = _State(g, r, sc, vel, perm, ratio / max_rel_step)
+    sc, gap = _scales_and_gap(r, prov.features, prov.scale)
+    sc = _floor(sc, acc)
+    st = _State(g, r, sc, gap, vel, np.zeros((0, r.shape[1]), dtype=np.intp), np.zeros(0))
+    perm, ratio = _segment_data(prov, st, np.arange(g.size - 1))
+    st.perm, st.ratio = perm, ratio / max_rel_step
     if not np.all(anchor):
         rest = g_all[~anchor]
         seg = np.searchsorted(g, rest) - 1

@@ -35,7 +35,7 @@ from flexctl.errors import ParameterError
 from flexctl.lti.convert import SisoSystem, as_siso
 from flexctl.rlocus import special
 from flexctl.rlocus.chareq import CoefficientEquation, FactoredEquation, char_equation
-from flexctl.rlocus.continuation import RootProvider, continue_roots
+from flexctl.rlocus.continuation import RootProvider, continue_roots, sqdist
 from flexctl.rlocus.data import Asymptotes, Crossing, RootLocusData, SpecialPoint
 
 __all__ = ["root_locus_map", "polish_roots", "gain_scale"]
@@ -52,9 +52,9 @@ def _nearest(r: CArr) -> FArr:
     n = r.shape[1]
     if n < 2:
         return np.full(r.shape, np.inf)
-    d = np.abs(r[:, :, None] - r[:, None, :])
-    d[:, np.arange(n), np.arange(n)] = np.inf
-    return np.asarray(np.min(d, axis=2))
+    d2 = sqdist(r, r)
+    d2[:, np.arange(n), np.arange(n)] = np.inf
+    return np.asarray(np.sqrt(np.min(d2, axis=1)))
 
 
 def polish_roots(
@@ -73,27 +73,43 @@ def polish_roots(
     k = kk[:, None]
     lim = 0.25 * (_nearest(r) if nearest is None else nearest)
     f, df = eq.f_df(r, k)
+    # Each root's iteration is independent of the others (``lim`` is fixed), so after the first
+    # full evaluation only the unfinished roots are carried, as a flat list.
+    shape = r.shape
+    flat_r = r.reshape(-1)
+    idx = np.arange(flat_r.size)
+    fa, dfa = f.reshape(-1), df.reshape(-1)
+    la = lim.reshape(-1)
+    ka = np.broadcast_to(k, shape).reshape(-1)
+    ra = flat_r.copy()
     for _ in range(iters):
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            step = f / df
+            step = fa / dfa
             step = np.where(np.isfinite(step), step, 0.0)
-            big = np.abs(step) > lim
-            fac = np.where(big, lim / np.where(big, np.abs(step), 1.0), 1.0)
-        step = step * fac
+            ast = np.abs(step)
+            big = ast > la
+            if np.any(big):
+                step = np.where(big, step * (la / np.where(big, ast, 1.0)), step)
+                ast = np.where(big, la, ast)
         # a step below 1e-14 |r| is final (Newton is quadratic): apply it, mark the root done
-        small = np.abs(step) <= 1e-14 * np.abs(r)
-        r = np.where(small, r - step, r)
-        f = np.where(small, 0.0, f)
-        rows = np.flatnonzero(np.any(~small, axis=1))
-        if rows.size == 0:
+        small = ast <= 1e-14 * np.abs(ra)
+        if np.any(small):
+            flat_r[idx[small]] = ra[small] - step[small]
+            go = ~small
+            idx, ra, step, fa, la, ka = idx[go], ra[go], step[go], fa[go], la[go], ka[go]
+        if idx.size == 0:
             break
-        sm = small[rows]
-        cand = r[rows] - np.where(sm, 0.0, step[rows])
-        fc, dfc = eq.f_df(cand, k[rows])
-        better = (np.abs(fc) < np.abs(f[rows])) & ~sm
-        r[rows] = np.where(better, cand, r[rows])
-        df[rows] = np.where(better, dfc, df[rows])
-        f[rows] = np.where(better, fc, 0.0)  # no improvement: at rounding level, done
+        cand = ra - step
+        fc, dfc = eq.f_df(cand[:, None], ka[:, None])
+        fc, dfc = fc[:, 0], dfc[:, 0]
+        # no improvement: at rounding level, done (the root keeps its last value)
+        better = np.abs(fc) < np.abs(fa)
+        flat_r[idx[better]] = cand[better]
+        idx, ra, fa, dfa, la, ka = (idx[better], cand[better], fc[better], dfc[better],
+                                    la[better], ka[better])
+        if idx.size == 0:
+            break
+    r = flat_r.reshape(shape)
     r = eq.snap(r, kk)
     res, dchi, acc = eq.residual_info(r, kk)
     return r, res, dchi, acc
