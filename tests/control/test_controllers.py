@@ -53,39 +53,74 @@ def test_wheel_controller_sends_wheel_torque():
     assert cmds.thruster_torque_nm is None and cmds.wheel_torque_nm is not None
 
 
-SEEDS = (0, 1, 2)
+SEEDS = tuple(range(10))
 
 
 @pytest.fixture(scope="module")
 def short_runs():
-    """First-step metrics of 300 s runs, per mode, for three noise seeds."""
+    """Frames of 300 s runs (first step at t = 0), per mode, noise seeds 0-9 (one batch)."""
     out = {}
     for mode in ("lqg", "freqshape", "wheel"):
-        out[mode] = []
-        for seed in SEEDS:
-            _, tel = run_mode(mode, duration_s=300.0, seed=seed)
-            out[mode].append(first_step_metrics(tel.frame()))
+        _, tel = run_mode(mode, duration_s=300.0, seeds=SEEDS)
+        out[mode] = [tel.frame(i) for i in range(len(SEEDS))]
     return out
 
 
 @pytest.mark.parametrize("mode", ["lqg", "freqshape", "wheel"])
 def test_step_requirement_in_the_nonlinear_runs(short_runs, mode):
-    """Roll/yaw: every seed. Pitch: its 0.01 deg band is noise-limited (pitch-filter estimate
-    error rms ~0.0033 deg), so the median over the seeds is checked (docs/control.md)."""
+    """Every seed 0-9: roll and yaw settle in time, no overshoot beyond 30 %. Pitch settles in
+    time, or -- noise-limited (docs/control.md) -- the pitch filter's own estimate error
+    |thetahat - theta| leaves the 0.01 deg band after the time limit, which no feedback on the
+    filter's outputs can prevent. Metrics on the TRUE attitude (telemetry ``<axis>_deg``)."""
     req = Requirements()
     limit = req.settle_time_s("wheels" if mode == "wheel" else "thrusters")
-    for run in short_runs[mode]:
+    n_settled = 0
+    for fr in short_runs[mode]:
+        m = first_step_metrics(fr, req.settle_band_deg)
         for ax in ("roll", "yaw"):
-            assert run[ax]["settling_time_s"] < limit
+            assert m[ax]["settling_time_s"] < limit
         for ax in ("roll", "pitch", "yaw"):
-            assert run[ax]["overshoot_pct"] <= req.max_overshoot_pct
-    pitch = sorted(r["pitch"]["settling_time_s"] or np.inf for r in short_runs[mode])
-    assert pitch[len(pitch) // 2] < limit
+            assert m[ax]["overshoot_pct"] <= req.max_overshoot_pct
+        ts = m["pitch"]["settling_time_s"]
+        if ts is not None and ts < limit:
+            n_settled += 1
+            continue
+        t = fr["t_s"].to_numpy()
+        e_f = (fr["pitch_est_deg"] - fr["pitch_deg"]).to_numpy()
+        assert np.abs(e_f[t >= limit]).max() > req.settle_band_deg
+    assert n_settled >= len(SEEDS) // 2
+
+
+def test_step_metrics_are_measured_on_the_true_attitude():
+    """The telemetry's ``pitch_deg`` is the plant state (= the dynamics-rate log of the true
+    attitude at the control instants), not the pitch filter's estimate, and the first-step
+    metric reads it."""
+    from flexctl.ets6 import (
+        Scenario,
+        make_controller,
+        make_integrator,
+        make_setup,
+        run_closed_loop,
+    )
+    from flexctl.ets6.scenario import default_schedule
+
+    sc = Scenario(duration_s=30.0, commands=default_schedule(30.0), seed=1)
+    setup = make_setup(sc)
+    tel = run_closed_loop(setup, make_controller("lqg", setup), make_integrator("exact", sc),
+                          dynamics_log=True)
+    fr, fine = tel.frame(), tel.fine_frame()
+    idx = np.searchsorted(fine["t_s"].to_numpy(), fr["t_s"].to_numpy() - 1e-9)
+    np.testing.assert_allclose(fr["pitch_deg"], fine["pitch_deg"].to_numpy()[idx], atol=1e-12)
+    assert np.abs(fr["pitch_deg"] - fr["pitch_est_deg"]).max() > 1e-3  # the estimate differs
+    swapped = fr.copy()
+    swapped["pitch_deg"] = fr["pitch_est_deg"]
+    assert first_step_metrics(swapped)["pitch"] != first_step_metrics(fr)["pitch"]
 
 
 def test_freqshape_overshoots_more_than_lqg_on_roll_and_yaw(short_runs):
     """The source's finding in the nonlinear runs: frequency shaping slightly worse."""
-    for fs, lq in zip(short_runs["freqshape"], short_runs["lqg"], strict=True):
+    for fs_fr, lq_fr in zip(short_runs["freqshape"], short_runs["lqg"], strict=True):
+        fs, lq = first_step_metrics(fs_fr), first_step_metrics(lq_fr)
         for ax in ("roll", "yaw"):
             assert fs[ax]["overshoot_pct"] > lq[ax]["overshoot_pct"]
 

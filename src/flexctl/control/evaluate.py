@@ -226,8 +226,13 @@ def run_metrics(frame: pd.DataFrame, count_s: float = 0.001) -> dict[str, Any]:
 
 def run_mode(mode: str, *, duration_s: float = 2500.0, seed: int = 0, dtype: Any = np.float64,
              paddle_angle_deg: float = 180.0, disturbances: Sequence[Any] = (),
-             zero_commands: bool = False, sensor_noise: bool = True) -> Any:
-    """One closed-loop run of ``mode`` (exact integrator); returns (setup, telemetry)."""
+             zero_commands: bool = False, sensor_noise: bool = True,
+             seeds: Sequence[int] | None = None) -> Any:
+    """One closed-loop run of ``mode`` (exact integrator); returns (setup, telemetry).
+
+    ``seeds``: run a batch, one run per noise seed (``telemetry.frame(i)`` is run ``i``;
+    default: the one run of ``seed``).
+    """
     from flexctl.ets6 import Scenario, make_controller, make_integrator, make_setup, run_closed_loop
     from flexctl.ets6.scenario import CommandSchedule, default_schedule
 
@@ -239,7 +244,7 @@ def run_mode(mode: str, *, duration_s: float = 2500.0, seed: int = 0, dtype: Any
                   sensor_noise=sensor_noise)
     setup = make_setup(sc)
     ctl = make_controller(mode, setup, dtype)
-    return setup, run_closed_loop(setup, ctl, make_integrator("exact", sc))
+    return setup, run_closed_loop(setup, ctl, make_integrator("exact", sc), seeds)
 
 
 def compare_modes(modes: Sequence[str] = ("lqg", "freqshape", "wheel"), *,
