@@ -70,3 +70,52 @@ def test_compare_writes_csv_and_html(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert (table.loc[table["mode"] == "wheel", "thruster_on_time_s"] == 0.0).all()
     assert (table.loc[table["mode"] != "wheel", "peak_wheel_speed_rpm"] == 0.0).all()
     assert "<table" in (tmp_path / "compare.html").read_text()
+
+
+@pytest.mark.slow
+def test_compare_extras_against_independent_runs(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """``compare --extras``: gamma_sweep.csv's radius at 180 deg is each design record's, its 300 s
+    step metrics at 180 deg are the comparison table's (same run, other code path), the LQG is
+    unstable at 90 deg (docs/control.md) on a loop rebuilt here; precision.csv's float64 fuel is
+    the table's and its float32 differences are recomputed from two runs made here."""
+    import math
+
+    import numpy as np
+    import pandas as pd
+
+    from flexctl.control.controllers import design_mode
+    from flexctl.control.evaluate import run_mode
+    from flexctl.control.loop import loop_model
+    from flexctl.spacecraft import assemble, ets6_description
+
+    rc = main(["ets6", "compare", "--duration", "300", "--extras", "--out", str(tmp_path)])
+    assert rc == 0
+    capsys.readouterr()
+    table = pd.read_csv(tmp_path / "compare.csv")
+    gamma = pd.read_csv(tmp_path / "gamma_sweep.csv")
+    prec = pd.read_csv(tmp_path / "precision.csv").set_index("mode")
+    assert sorted(gamma["gamma_deg"].unique()) == list(range(0, 360, 30))
+    desc = ets6_description()
+    for mode in ("lqg", "freqshape", "wheel"):
+        ctl, rec = design_mode(mode, desc, loci=False)
+        row = gamma[(gamma["mode"] == mode) & (gamma["gamma_deg"] == 180.0)].iloc[0]
+        assert row["spectral_radius"] == pytest.approx(rec.spectral_radius, abs=1e-12)
+        tab = table[table["mode"] == mode].set_index("axis")
+        for ax in ("roll", "pitch", "yaw"):
+            assert row[f"{ax}_settling_time_s"] == tab.loc[ax, "step_settling_time_s"]
+            assert row[f"{ax}_overshoot_pct"] == pytest.approx(tab.loc[ax, "step_overshoot_pct"])
+        assert prec.loc[mode, "fuel_float64_s"] == pytest.approx(
+            tab["thruster_on_time_s"].iloc[0], abs=1e-9)
+        _, t64 = run_mode(mode, duration_s=300.0, dtype=np.float64)
+        _, t32 = run_mode(mode, duration_s=300.0, dtype=np.float32)
+        for ax in ("roll", "pitch", "yaw"):
+            d = np.abs(t64.frame()[f"{ax}_deg"] - t32.frame()[f"{ax}_deg"]).max()
+            assert prec.loc[mode, f"max_attitude_diff_deg_{ax}"] == pytest.approx(d, abs=1e-12)
+        if mode == "lqg":
+            r90 = loop_model(assemble(desc, math.radians(90.0)), ctl).spectral_radius()
+            row90 = gamma[(gamma["mode"] == mode) & (gamma["gamma_deg"] == 90.0)].iloc[0]
+            assert row90["spectral_radius"] == pytest.approx(r90, abs=1e-12)
+            assert r90 > 1.0
+    assert (prec.loc["wheel", [f"max_attitude_diff_deg_{a}" for a in ("roll", "pitch", "yaw")]]
+            < 1e-3).all()
