@@ -86,16 +86,22 @@ class CharEquation(Protocol):
         ...
 
 
+_SMALL = 4  # up to this many points, Python scalars beat NumPy's per-call overhead
+
+
 def _horner3(c: FArr, s: CArr) -> tuple[CArr, CArr, CArr]:
-    if s.size == 1:  # scalar fast path (special points)
-        x = complex(s.ravel()[0])
-        ps, dps, ddps = 0j, 0j, 0j
-        for a in c.tolist():
-            ddps = ddps * x + 2.0 * dps
-            dps = dps * x + ps
-            ps = ps * x + a
+    if s.size <= _SMALL:  # scalar fast path (special points)
+        out = np.empty((3, s.size), complex)
+        cl = c.tolist()
+        for i, x in enumerate(s.ravel().tolist()):
+            ps, dps, ddps = 0j, 0j, 0j
+            for a in cl:
+                ddps = ddps * x + 2.0 * dps
+                dps = dps * x + ps
+                ps = ps * x + a
+            out[:, i] = (ps, dps, ddps)
         shape = s.shape
-        return (np.full(shape, ps), np.full(shape, dps), np.full(shape, ddps))
+        return (out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape))
     p = np.zeros_like(s)
     dp = np.zeros_like(s)
     ddp = np.zeros_like(s)
@@ -240,15 +246,18 @@ def _prod_derivs(s: CArr, roots: CArr) -> tuple[CArr, CArr, CArr]:
     if roots.size == 0:
         one = np.ones_like(s)
         return one, np.zeros_like(s), np.zeros_like(s)
-    if s.size == 1:  # scalar fast path (special points)
-        x = complex(s.ravel()[0])
-        ps, dps, ddps = 1 + 0j, 0j, 0j
-        for a in roots.tolist():
-            y = x - a
-            ddps = ddps * y + 2.0 * dps
-            dps = dps * y + ps
-            ps = ps * y
-        return (np.full(s.shape, ps), np.full(s.shape, dps), np.full(s.shape, ddps))
+    if s.size <= _SMALL:  # scalar fast path (special points)
+        out = np.empty((3, s.size), complex)
+        rl = roots.tolist()
+        for i, x in enumerate(s.ravel().tolist()):
+            ps, dps, ddps = 1 + 0j, 0j, 0j
+            for a in rl:
+                y = x - a
+                ddps = ddps * y + 2.0 * dps
+                dps = dps * y + ps
+                ps = ps * y
+            out[:, i] = (ps, dps, ddps)
+        return (out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape))
     p = np.ones_like(s)
     dp = np.zeros_like(s)
     ddp = np.zeros_like(s)

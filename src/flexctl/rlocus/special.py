@@ -84,27 +84,36 @@ def breakaway_points(sys: SisoSystem, eq: Eq) -> tuple[SpecialPoint, ...]:
     b = np.trim_zeros(np.atleast_1d(b), "f")
     if b.size <= 1:
         return ()
-    seeds = np.roots(b)
     scale = _feature_scale(sys)
+    # Newton on h for all seeds at once; each seed stops on its own (rounding-level stagnation,
+    # a negligible step, or a non-finite / singular iterate)
+    sv = np.asarray(np.roots(b), complex)
+    last = np.full(sv.size, np.inf)
+    act = np.arange(sv.size)
+    for _ in range(60):
+        if act.size == 0:
+            break
+        x = sv[act]
+        h, hp = eq.dlogl(x)
+        fin = np.isfinite(h) & np.isfinite(hp) & (hp != 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ds = np.where(fin, h / np.where(fin, hp, 1.0), 0.0)
+        ads = np.abs(ds)
+        room = np.maximum(np.abs(x), scale)
+        stag = (ads >= last[act]) & (ads <= 1e-12 * room)
+        move = fin & ~stag
+        sv[act[move]] = x[move] - ds[move]
+        last[act[move]] = ads[move]
+        done = ads <= 1e-16 * np.maximum(np.abs(sv[act]), scale)
+        act = act[move & ~done]
+    real = np.abs(sv.imag) <= 1e-12 * np.maximum(np.abs(sv), scale)
+    sv = np.where(real, sv.real + 0j, sv)
+    dall, _, _, nall, _, _ = eq.derivs(sv)
+    hall, _ = eq.dlogl(sv)
     pts: list[SpecialPoint] = []
-    for s0 in seeds:
-        s = complex(s0)
-        last = np.inf
-        for _ in range(60):
-            h, hp = eq.dlogl(np.array([s]))
-            if not (np.isfinite(h[0]) and np.isfinite(hp[0])) or hp[0] == 0:
-                break
-            ds = complex(h[0] / hp[0])
-            if abs(ds) >= last and abs(ds) <= 1e-12 * max(abs(s), scale):
-                break  # stagnated at rounding level
-            s -= ds
-            last = abs(ds)
-            if abs(ds) <= 1e-16 * max(abs(s), scale):
-                break
-        if abs(s.imag) <= 1e-12 * max(abs(s), scale):
-            s = complex(s.real, 0.0)
-        d, _, _, n, _, _ = eq.derivs(np.array([s]))
-        dv, nv = complex(d[0]), complex(n[0])
+    for i in range(sv.size):
+        s = complex(sv[i])
+        dv, nv = complex(dall[i]), complex(nall[i])
         if not (np.isfinite(dv) and np.isfinite(nv)) or nv == 0:
             continue
         k = -dv / nv
@@ -115,9 +124,8 @@ def breakaway_points(sys: SisoSystem, eq: Eq) -> tuple[SpecialPoint, ...]:
         if not (k.real > 0 and abs(k.imag) <= 1e-8 * abs(k)):
             continue
         # Confirm it is a multiple root: h(s) ~ 0 relative to its terms.
-        h, _ = eq.dlogl(np.array([s]))
         terms = np.sum(1.0 / np.abs(s - sys.poles)) + np.sum(1.0 / np.abs(s - sys.zeros))
-        if abs(h[0]) > 1e-6 * terms:
+        if abs(hall[i]) > 1e-6 * terms:
             continue
         if any(abs(s - p.s) <= 1e-8 * max(abs(s), scale) for p in pts):
             continue
@@ -159,50 +167,51 @@ def imaginary_axis_crossings(sys: SisoSystem, eq: Eq) -> tuple[Crossing, ...]:
             if abs(w.imag) <= 1e-3 * max(abs(w), 1e-300) and w.real > 0:
                 seeds.append(float(w.real))
     scale = _feature_scale(sys)
+    # Newton in (w, K) for all seeds at once (2x2 systems solved in closed form)
+    w = np.asarray(seeds, float)
+    d, _, _, n, _, _ = eq.derivs(1j * w)
+    valid = (n != 0) & np.isfinite(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(valid, (-d / np.where(valid, n, 1.0)).real, 0.0)
+    last = np.full(w.size, np.inf)
+    act = np.flatnonzero(valid)
+    for _ in range(40):
+        if act.size == 0:
+            break
+        wa, ka = w[act], k[act]
+        d, dd, _, n, dn, _ = eq.derivs(1j * wa)
+        f = d + ka * n
+        fw = 1j * (dd + ka * dn)
+        a11, a12, a21, a22 = fw.real, n.real, fw.imag, n.imag
+        det = a11 * a22 - a12 * a21
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            dw = (-f.real * a22 + a12 * f.imag) / det
+            dk = (-a11 * f.imag + a21 * f.real) / det
+        ok = (det != 0) & np.isfinite(dw) & np.isfinite(dk)
+        with np.errstate(invalid="ignore", over="ignore"):
+            size = (np.abs(dw) / np.maximum(np.abs(wa), scale)
+                    + np.abs(dk) / np.maximum(np.abs(ka), 1e-300))
+        stag = (size >= last[act]) & (size <= 1e-12)
+        move = ok & ~stag
+        w[act[move]] = wa[move] + dw[move]
+        k[act[move]] = ka[move] + dk[move]
+        last[act[move]] = size[move]
+        act = act[move & ~(size <= 1e-16)]
+    d, _, _, n, _, _ = eq.derivs(1j * w)
     found: list[Crossing] = []
-    for w0 in seeds:
-        s = np.array([1j * w0])
-        d, dd, _, n, dn, _ = eq.derivs(s)
-        if n[0] == 0 or not np.isfinite(n[0]):
-            continue
-        kc = -d[0] / n[0]
-        w, k = w0, float(kc.real)
-        last = np.inf
-        for _ in range(40):
-            s = np.array([1j * w])
-            d, dd, _, n, dn, _ = eq.derivs(s)
-            f = d[0] + k * n[0]
-            fw = 1j * (dd[0] + k * dn[0])
-            fk = n[0]
-            jac = np.array([[fw.real, fk.real], [fw.imag, fk.imag]])
-            rhs = -np.array([f.real, f.imag])
-            try:
-                dw, dk = np.linalg.solve(jac, rhs)
-            except np.linalg.LinAlgError:
-                break
-            if not (np.isfinite(dw) and np.isfinite(dk)):
-                break
-            size = abs(dw) / max(abs(w), scale) + abs(dk) / max(abs(k), 1e-300)
-            if size >= last and size <= 1e-12:
-                break  # stagnated at rounding level
-            w += float(dw)
-            k += float(dk)
-            last = size
-            if size <= 1e-16:
-                break
-        s = np.array([1j * w])
-        d, _, _, n, _, _ = eq.derivs(s)
-        res = abs(d[0] + k * n[0]) / max(abs(d[0]) + abs(k * n[0]), 1e-300)
-        if not (res <= 1e-10 and k > 0 and np.isfinite(k)):
+    for i in np.flatnonzero(valid):
+        wi, ki = float(w[i]), float(k[i])
+        res = abs(d[i] + ki * n[i]) / max(abs(d[i]) + abs(ki * n[i]), 1e-300)
+        if not (res <= 1e-10 and ki > 0 and np.isfinite(ki)):
             continue
         # K = 0 means an open-loop pole on the axis (a start, not a crossing)
-        if np.min(np.abs(1j * w - sys.poles), initial=np.inf) <= 1e-9 * max(abs(w), scale):
+        if np.min(np.abs(1j * wi - sys.poles), initial=np.inf) <= 1e-9 * max(abs(wi), scale):
             continue
-        w = abs(w)
-        if any(abs(w - c.omega) <= 1e-9 * max(w, scale) and abs(k - c.gain) <= 1e-9 * k
+        wi = abs(wi)
+        if any(abs(wi - c.omega) <= 1e-9 * max(wi, scale) and abs(ki - c.gain) <= 1e-9 * ki
                for c in found):
             continue
-        found.append(Crossing(omega=float(w), gain=float(k)))
+        found.append(Crossing(omega=wi, gain=ki))
     return tuple(sorted(found, key=lambda c: (c.gain, c.omega)))
 
 
