@@ -154,10 +154,16 @@ def batch_section(duration: float, n_runs: int, repeat: int) -> None:
                           repeat)
     tel = run_closed_loop(setup, pd, Exact(), seeds=[0])  # one run's telemetry, for the size
     print(f"\n== batch of {n_runs} runs x {duration:g} s (exact, one call, best of {repeat}) ==")
-    print(f"wall {wall:.2f} s: {n_runs * duration / wall:,.0f} simulated s per wall s; "
+    print(f"PD: wall {wall:.2f} s: {n_runs * duration / wall:,.0f} simulated s per wall s; "
           f"CPU {cpu:.2f} s: {n_runs * duration / cpu:,.0f} per CPU s (target 100,000: wall "
           f"{n_runs * duration / wall / 1e5:.2f}, CPU {n_runs * duration / cpu / 1e5:.2f} of it); "
           f"telemetry {n_runs * tel.data.nbytes / 1e6:.0f} MB")
+    lqg = make_controller("lqg", setup)
+    wall, cpu = _best_cpu(lambda: run_closed_loop(setup, lqg, Exact(), seeds=list(range(n_runs))),
+                          1)
+    print(f"LQG (controller called on blocks of 16 runs): wall {wall:.2f} s: "
+          f"{n_runs * duration / wall:,.0f} simulated s per wall s; CPU {cpu:.2f} s: "
+          f"{n_runs * duration / cpu:,.0f} per CPU s")
 
 
 def baseline_section(duration: float) -> None:
@@ -243,6 +249,8 @@ def memory_section() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter runs (250 s, batch of 20)")
+    ap.add_argument("--only", choices=["closed-loop", "batch", "baselines"], default=None,
+                    help="run one section only")
     args = ap.parse_args()
     dur = 250.0 if args.quick else 2500.0
     env = os.environ.get("OPENBLAS_NUM_THREADS")
@@ -252,12 +260,16 @@ def main() -> None:
           "simulate() limits BLAS to 1 thread itself, the baselines run under the same limit")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores: wall times include "
           "waiting for a core, CPU times (this process) are the steadier figure")
-    closed_loop_section(dur, repeat=1 if args.quick else 2)
-    batch_section(dur, 20 if args.quick else 100, repeat=1 if args.quick else 2)
-    with threadpool_limits(limits=1, user_api="blas"):
-        baseline_section(250.0 if args.quick else 2500.0)
-        full_logic_baselines(25.0 if args.quick else 250.0)
-    memory_section()
+    if args.only in (None, "closed-loop"):
+        closed_loop_section(dur, repeat=1 if args.quick else 2)
+    if args.only in (None, "batch"):
+        batch_section(dur, 20 if args.quick else 100, repeat=1 if args.quick else 2)
+    if args.only in (None, "baselines"):
+        with threadpool_limits(limits=1, user_api="blas"):
+            baseline_section(250.0 if args.quick else 2500.0)
+            full_logic_baselines(25.0 if args.quick else 250.0)
+    if args.only is None:
+        memory_section()
 
 
 if __name__ == "__main__":

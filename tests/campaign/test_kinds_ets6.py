@@ -84,8 +84,29 @@ def test_small_ets6_campaign_and_replay(tmp_path: Path) -> None:
     assert np.allclose(series["t"].unique(), np.arange(0, 161, 8) * 0.25)
     res = replay_run(tmp_path / "c", 3)
     assert res.identical, res.differences
-    assert res.replayed_in == "chunk"
-    assert res.alone_max_abs_diff < 1e-12
+    assert res.replayed_in == "alone"
+    assert res.alone_max_abs_diff == 0.0
+
+
+@pytest.mark.parametrize("mode", ["pd", "lqg", "pd-wheel"])
+def test_chunk_runs_equal_the_runs_alone_bit_for_bit(mode: str) -> None:
+    # the kind declares batch_invariant: run_chunk must return exactly run_one's output per run
+    cfg = dict(KIND.base_defaults)
+    cfg.update(mode=mode, duration_s=30.0)
+    seeds = [run_seed(5, i) for i in range(5)]
+    chunk = KIND.run_chunk(list(range(5)), seeds, [cfg] * 5)
+    for i, out in enumerate(chunk):
+        alone = KIND.run_one(seeds[i], cfg)
+        assert out.metrics.keys() == alone.metrics.keys()
+        for m, v in out.metrics.items():
+            a = alone.metrics[m]
+            assert np.array_equal(np.float64(v).view(np.int64), np.float64(a).view(np.int64)), m
+        assert out.series.keys() == alone.series.keys()
+        for c, arr in out.series.items():
+            assert np.array_equal(arr, alone.series[c]), c
+        if out.t is not None:
+            assert alone.t is not None and np.array_equal(out.t, alone.t)
+    assert chunk[0].metrics != chunk[1].metrics  # the runs differ (own seeds)
 
 
 def test_structural_dispersion_reaches_the_assembled_model() -> None:

@@ -482,3 +482,30 @@ def test_summary_marks_runs_without_settled_samples() -> None:
     setup = make_setup(sc)
     s = summary(run_closed_loop(setup, make_controller("pd", setup), Exact()))
     assert s["settled_samples"] == 0 and s["max_abs_attitude_error_settled_deg"] == [0.0] * 3
+
+
+@pytest.mark.parametrize("mode", ["pd", "lqg", "pd-wheel"])
+def test_every_run_of_a_batch_equals_the_run_alone_bit_for_bit(mode) -> None:
+    # batch-size invariance (the campaign replays a run alone): all telemetry columns
+    from flexctl.ets6.modes import make_controller as mode_controller
+
+    sc = Scenario(duration_s=30.0, initial_rate_deg_s=(0.01, -0.02, 0.015),
+                  initial_attitude_deg=(0.05, -0.04, 0.03))
+    setup = make_setup(sc)
+    ctl = mode_controller(mode, setup)
+    integ = make_integrator("exact", sc)
+    rng = np.random.default_rng(2024)
+    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, 100)]
+    alone = [run_closed_loop(setup, ctl, integ, seeds=[s]).data[:, 0] for s in seeds]
+    for n in (1, 3, 17, 100):
+        batch = run_closed_loop(setup, ctl, integ, seeds=seeds[:n]).data
+        for i in range(n):
+            assert np.array_equal(batch[:, i], alone[i]), (mode, n, i)
+    tel = run_closed_loop(setup, ctl, integ, seeds=seeds[:3])
+    df = tel.frame(1)
+    # the runs differ (own seeds) and the actuators act, so the check covers their paths
+    assert not np.array_equal(alone[0], alone[1])
+    if mode == "pd-wheel":
+        assert np.abs(df[[f"wheel_speed_rpm_{j}" for j in range(1, 5)]].to_numpy()).max() > 0
+    else:
+        assert df[[f"thruster_counts_{j}" for j in range(1, 7)]].to_numpy().sum() > 0

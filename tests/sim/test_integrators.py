@@ -201,3 +201,48 @@ def test_fractional_tick_edges_are_exact(hybrid_plant: LinearPlant, rng) -> None
     fast = RKGill().prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
     ref = RKGill(stepwise=True).prepare(hybrid_plant, CLOCK).propagate(x0, prof, 0)
     np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-15)
+
+
+def _pulse_batch(rng: np.random.Generator, n: int, frac_acting: float, length: int,
+                 grid: int) -> InputProfile:
+    """Pulses on columns 0..2 starting at 0 or on the grid, a fraction of them acting."""
+    p = 6
+    cols = np.array([0, 0, 1, 1, 2, 2])
+    amp = rng.standard_normal((n, p))
+    start = np.zeros((n, p))
+    start[:, 1::2] = grid * rng.integers(0, 3, (n, 3))
+    stop = start + grid * rng.integers(1, length // grid - 3, (n, p))
+    off = rng.random((n, p)) >= frac_acting
+    stop[off] = start[off]
+    return InputProfile(length, np.zeros((n, 3)), cols, amp, start, stop)
+
+
+@pytest.mark.parametrize("integrator", [Exact(), Exact(superpose=False), RKGill(0.002),
+                                        RKGill(0.002, stepwise=True),
+                                        Adaptive(rtol=1e-8, atol=1e-12)],
+                         ids=["exact", "exact-segments", "rk-gill", "rk-gill-stepwise",
+                              "adaptive"])
+@pytest.mark.parametrize("frac_acting", [0.05, 0.9])
+def test_batch_rows_equal_the_runs_alone_bit_for_bit(hybrid_plant, integrator,
+                                                     frac_acting) -> None:
+    # batch-size invariance: every row of a batch propagates exactly as that run alone
+    rng = np.random.default_rng(11)
+    length, grid = 250_000, 2000  # 0.25 s in 1 us ticks, edges on the 2 ms grid
+    ns = hybrid_plant.n_states
+    slow = isinstance(integrator, Adaptive) or getattr(integrator, "stepwise", False)
+    sizes = (1, 3, 17) if slow else (1, 3, 17, 100)
+    n_max = max(sizes)
+    x = rng.standard_normal((n_max, ns)) * 1e-3
+    prof = _pulse_batch(rng, n_max, frac_acting, length, grid)
+    prop = integrator.prepare(hybrid_plant, CLOCK)
+    alone = []
+    for i in range(n_max):
+        row = InputProfile(length, prof.u0[i: i + 1], prof.cols, prof.amp[i: i + 1],
+                           prof.start[i: i + 1], prof.stop[i: i + 1])
+        alone.append(prop.propagate(x[i: i + 1], row, 0)[0])
+    for n in sizes:
+        sub = InputProfile(length, prof.u0[:n], prof.cols, prof.amp[:n], prof.start[:n],
+                           prof.stop[:n])
+        out = prop.propagate(x[:n], sub, 0)
+        for i in range(n):
+            assert np.array_equal(out[i], alone[i]), (n, i)

@@ -65,6 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flexctl import _validate as v
 from flexctl.errors import ParameterError
+from flexctl.sim.rowwise import matmul_rows
 
 __all__ = [
     "N_WHEELS",
@@ -319,7 +320,7 @@ class TachoResult(NamedTuple):
 
 def distribute(torque_cmd: ArrayLike, params: WheelParams) -> NDArray[np.float64]:
     """Per-wheel torque command ``T^h = H^+ T^c`` (97), shape (..., 4) [N m]; no sign inversion."""
-    return np.asarray(torque_cmd, dtype=float) @ params.pinv.T
+    return matmul_rows(np.asarray(torque_cmd, dtype=float), params.pinv.T)
 
 
 def wheel_control_step(
@@ -353,7 +354,7 @@ def wheel_control_step(
     wp = np.asarray(measured_speed, dtype=float)
     for name, arr in (("momentum_cmd", hc), ("torque_cmd", tc), ("measured_speed", wp)):
         _check_finite(f"wheels.{name}", arr)
-    th = -(tc @ params.pinv.T)
+    th = -matmul_rows(tc, params.pinv.T)
     h_new = hc + th * params.control_period_s
     tw = params.speed_loop_gain * (h_new - params.inertia * wp)
     raw = np.rint(params.quantizer_counts_per_nm * tw)
@@ -517,7 +518,7 @@ def angle_increment(segment: WheelSegment) -> NDArray[np.float64]:
 
 def wheel_momentum(speed: ArrayLike, params: WheelParams) -> NDArray[np.float64]:
     """Wheel angular momentum in the body frame ``J H w`` [N m s], shape (..., 3)."""
-    return params.inertia * np.asarray(speed, dtype=float) @ params.distribution.T
+    return matmul_rows(params.inertia * np.asarray(speed, dtype=float), params.distribution.T)
 
 
 def body_torque_segments(
@@ -548,7 +549,7 @@ def body_torque_segments(
         merged = np.empty(lead + (n_sub + 1,))
         merged[..., 0] = 0.0
         merged[..., 1:] = h[..., None]
-        t0 = (-params.inertia * segment.accel[..., 0]) @ params.distribution.T
+        t0 = matmul_rows(-params.inertia * segment.accel[..., 0], params.distribution.T)
         return merged, np.repeat(t0[..., None, :], n_sub, axis=-2)
     interior = b[..., 1:-1].reshape(lead + (-1,))
     merged = np.concatenate([b[..., 0, :1], np.sort(interior, axis=-1), b[..., 0, -1:]], axis=-1)
@@ -556,7 +557,7 @@ def body_torque_segments(
     acc = np.broadcast_to(segment.accel[..., None, :, 0], mid.shape[:-1] + b.shape[-2:-1])
     for k in range(1, N_PHASES):  # phase of each wheel at each midpoint
         acc = np.where(mid >= b[..., None, :, k], segment.accel[..., None, :, k], acc)
-    torque = (-params.inertia * acc) @ params.distribution.T
+    torque = matmul_rows(-params.inertia * acc, params.distribution.T)
     return merged, torque
 
 

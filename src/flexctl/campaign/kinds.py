@@ -753,7 +753,7 @@ _ETS6 = Kind(
     check_config=_ets6_check,
     run_one=ets6_run,
     run_chunk=ets6_chunk,
-    batch_invariant=False,
+    batch_invariant=True,  # run_closed_loop: each run of a batch is bit-identical to it alone
 )
 
 

@@ -23,7 +23,11 @@ conserved to rounding by the exact integrator (see the tests).
 
 A batch of N runs (``seeds``) shares one propagation per cycle (leading axis N); each run draws
 its thruster dispersion and sensor noise from its own seed, so run ``i`` of a batch equals a
-single run with ``seeds[i]``.
+single run with ``seeds[i]`` -- bit for bit: every product over a row is computed for that row
+alone (:func:`flexctl.sim.rowwise.matmul_rows`, no batched BLAS ``gemm`` whose rounding changes
+with N), the propagators sum each row's pulses in its one-run order, and a controller not
+declared ``row_independent`` is called on fixed blocks of ``_CTL_BLOCK`` rows (see
+:class:`flexctl.ets6.controller.Controller`).
 
 Pitch-filter start: the filter's bias integrator starts at minus the known orbit-rate bias
 (``x_0 = -orbit_rate``), i.e. in its steady state, and its angle estimate at the first Earth-sensor
@@ -56,7 +60,7 @@ from flexctl.actuators.wheels import (
     wheel_segment,
 )
 from flexctl.errors import ParameterError
-from flexctl.ets6.controller import Controller, Measurements
+from flexctl.ets6.controller import Commands, Controller, Measurements
 from flexctl.ets6.plant import N_INPUTS, THRUST_COLS, TORQUE_COLS, Ets6Plant, build_plant
 from flexctl.ets6.scenario import Scenario
 from flexctl.ets6.telemetry import Telemetry
@@ -70,12 +74,14 @@ from flexctl.sensors.pitch import (
 from flexctl.sensors.pitch_filter import PitchFilterParams, pitch_filter_init, pitch_filter_step
 from flexctl.sim import Adaptive, Exact, InputProfile, RKGill, TickClock, simulate
 from flexctl.sim.integrators import Integrator
+from flexctl.sim.rowwise import matmul_rows
 from flexctl.spacecraft import SpacecraftDescription, assemble, ets6_description, load_description
 
 __all__ = ["Ets6Setup", "make_setup", "make_integrator", "run_closed_loop", "INTEGRATORS"]
 
 FloatArray = NDArray[np.float64]
 INTEGRATORS = ("exact", "rk-gill", "adaptive")
+_CTL_BLOCK = 16  # rows per controller call for controllers not declared row-independent
 _CHUNK = 64  # telemetry rows buffered by the loop between writes into the Telemetry arrays
 
 
@@ -228,7 +234,16 @@ class _Loop:
         self.fine_step: int | None = None
         self.u_end: FloatArray = np.zeros((n, N_INPUTS))
         self.filt: Any = None
-        self.cstate = controller.initial_state(n)
+        # a controller not declared row-independent is called on fixed blocks of _CTL_BLOCK rows
+        # (the last padded with copies of the last run), one state per block: every call has
+        # the same shapes whatever N is, so a run's commands do not depend on the batch
+        self.ctl_rowwise = bool(getattr(controller, "row_independent", False))
+        if self.ctl_rowwise:
+            self.cstate = controller.initial_state(n)
+        else:
+            n_blocks = -(-n // _CTL_BLOCK)
+            self.cstate = [controller.initial_state(_CTL_BLOCK) for _ in range(n_blocks)]
+            self.ctl_pad = np.minimum(np.arange(n_blocks * _CTL_BLOCK), n - 1)
         self.dist = [d.window() for d in sc.disturbances]
         self.cmd_table = sc.commands.table(self.clock.seconds(
             np.arange(sc.n_cycles + 1, dtype=np.int64) * self.period_ticks))
@@ -282,8 +297,8 @@ class _Loop:
         if not self.fixed_plant:  # the momentum rows change with the paddle angle
             ep = self.ep
             nd = ep.n_dof
-            self.buf_mom[j] = (x[:, nd: 2 * nd] @ ep.momentum_rows.T
-                               + self.wheel_speed @ self.wheel_h)
+            self.buf_mom[j] = (matmul_rows(x[:, nd: 2 * nd], ep.momentum_rows.T)
+                               + matmul_rows(self.wheel_speed, self.wheel_h))
         self.buf_n = j + 1
         if self.buf_n == _CHUNK:
             self.flush()
@@ -298,7 +313,8 @@ class _Loop:
         x = self.buf_x[:m].reshape(m * n, -1)
         wheel = self.buf_wheel[:m].reshape(m * n, 4)
         if self.fixed_plant:
-            mom = x[:, nd: 2 * nd] @ self.ep.momentum_rows.T + wheel @ self.wheel_h
+            mom = (matmul_rows(x[:, nd: 2 * nd], self.ep.momentum_rows.T)
+                   + matmul_rows(wheel, self.wheel_h))
         else:
             mom = self.buf_mom[:m].reshape(m * n, 3)
         pitch = self.buf_pitch[:m].transpose(1, 0, 2).reshape(4, m * n)
@@ -339,9 +355,9 @@ class _Loop:
             self.angle_inc = self.wheel_speed * self.period_s if k else self.zeros4
         nd = ep.n_dof
         att, rate = x[:, 3:6], x[:, nd + 3: nd + 6]
-        pacc = x @ ep.pacc_from_x
+        pacc = matmul_rows(x, ep.pacc_from_x)
         if self.u_end is not self.u0:  # the input at the end of the last cycle was not zero
-            pacc = pacc + self.u_end @ ep.pacc_from_u
+            pacc = pacc + matmul_rows(self.u_end, ep.pacc_from_u)
         sens = setup.sensors
         iru = _measure_iru_unchecked(att[:, 0::2], rate[:, 0::2], sens, None)  # roll and yaw
         orbit_ref = self.orbit_ref
@@ -386,7 +402,10 @@ class _Loop:
             wheel_speed_rad_s=measured_speed,
             command_rate_rad_s=self.cmd_rate,
         )
-        cmds, self.cstate = self.controller.step(self.cstate, meas)
+        if self.ctl_rowwise:
+            cmds, self.cstate = self.controller.step(self.cstate, meas)
+        else:
+            cmds = self._control_blocks(meas)
         torque_log = self.zeros3
         counts = self.counts0
         if cmds.thruster_torque_nm is not None:
@@ -436,6 +455,35 @@ class _Loop:
             if self.tel.inputs is not None:
                 self.tel.inputs.append(prof)
         return prof
+
+    def _control_blocks(self, meas: Measurements) -> Commands:
+        """The controller on blocks of ``_CTL_BLOCK`` rows (see ``__init__``)."""
+        n, blk, idx = self.n, _CTL_BLOCK, self.ctl_pad
+        names = ("attitude_rad", "rate_rad_s", "command_rad", "pitch_sensor_rad",
+                 "riga_rate_rad_s", "pacc_m_s2", "wheel_speed_rad_s", "command_rate_rad_s")
+        padded: dict[str, Any] = {
+            f: None if getattr(meas, f) is None else np.take(getattr(meas, f), idx, axis=0)
+            for f in names}
+        outs: dict[str, list[Any]] = {"thruster_torque_nm": [], "wheel_torque_nm": []}
+        for b, state in enumerate(self.cstate):
+            sl = slice(b * blk, (b + 1) * blk)
+            part: dict[str, Any] = {f: None if a is None else a[sl] for f, a in padded.items()}
+            mb = Measurements(meas.t_s, **part)
+            cb, self.cstate[b] = self.controller.step(state, mb)
+            for f, lst in outs.items():
+                lst.append(getattr(cb, f))
+        merged: dict[str, FloatArray | None] = {}
+        for f, lst in outs.items():
+            given = [v is not None for v in lst]
+            if not any(given):
+                merged[f] = None
+                continue
+            if not all(given):
+                raise ParameterError(f"controller.{f}", "None for some runs",
+                                     "must be given for every run or for none")
+            full = [np.broadcast_to(_controller_output(f, v, blk), (blk, 3)) for v in lst]
+            merged[f] = np.concatenate(full)[:n]
+        return Commands(**merged)
 
     def _profile(self, t_s: float, seg: Any, stop_thr: FloatArray) -> InputProfile:
         """The cycle's input with wheel torque segments and disturbances (general case)."""

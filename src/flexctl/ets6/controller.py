@@ -16,7 +16,7 @@ float32 on entry and the command is computed in float32 and returned as float64.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,7 +82,17 @@ class Commands:
 
 
 class Controller(Protocol):
-    """The interface every ETS-VI controller implements."""
+    """The interface every ETS-VI controller implements.
+
+    Its arithmetic must treat the runs of a batch (rows) independently. Batch-size invariance:
+    the closed loop calls a controller on fixed blocks of rows (16, the last block padded with
+    copies of the last run; one state per block from ``initial_state(16)``), so that a run's
+    commands are bit-identical whatever the batch holds, even when the controller uses batched
+    matrix products (BLAS ``gemm`` rounds differently with the number of rows). A controller
+    whose rows' results never depend on the number of rows (elementwise arithmetic, or products
+    through :func:`flexctl.sim.rowwise.matmul_rows`) may declare the optional class attribute
+    ``row_independent = True``: it is then called once on the whole batch (cheaper).
+    """
 
     def initial_state(self, n_runs: int) -> Any:
         """Controller state before the first cycle."""
@@ -111,6 +121,7 @@ class PDController:
         Arithmetic precision, ``np.float64`` (default) or ``np.float32``.
     """
 
+    row_independent: ClassVar[bool] = True  # elementwise arithmetic (see Controller)
     kp: tuple[float, float, float]
     kd: tuple[float, float, float]
     actuator: str = "thrusters"

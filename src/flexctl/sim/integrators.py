@@ -48,6 +48,7 @@ from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
 from flexctl.sim.plant import LinearPlant, Plant, SwitchedLinearPlant
 from flexctl.sim.profile import InputProfile
+from flexctl.sim.rowwise import matmul_rows
 
 __all__ = [
     "ButcherTableau",
@@ -225,6 +226,22 @@ def _segments(profile: InputProfile) -> list[tuple[float, float, FloatArray]]:
     ]
 
 
+def _row_profile(profile: InputProfile, i: int) -> InputProfile:
+    """Row ``i`` of a batch profile as a one-run profile."""
+    return InputProfile.unchecked(profile.length, profile.u0[i: i + 1], profile.cols,
+                                  profile.amp[i: i + 1], profile.start[i: i + 1],
+                                  profile.stop[i: i + 1])
+
+
+def _each_row(fn: Callable[[FloatArray, InputProfile, int], FloatArray], x: FloatArray,
+              profile: InputProfile, t0_ticks: int) -> FloatArray:
+    """``fn`` (a one-run propagation) applied to each row alone: batch-size invariant."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        out[i] = fn(x[i: i + 1], _row_profile(profile, i), t0_ticks)[0]
+    return out
+
+
 def _live_pulses(profile: InputProfile) -> list[int]:
     """Indices of the pulses of a one-run profile that act (non-zero width and amplitude)."""
     width = np.subtract(profile.stop[0], profile.start[0])
@@ -247,6 +264,11 @@ class _LinearSegmentPropagator(Propagator):
         raise NotImplementedError
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        if profile.n_runs > 1:  # each row over its own edges (as alone), not the batch's union
+            return _each_row(self._propagate_one, x, profile, t0_ticks)
+        return self._propagate_one(x, profile, t0_ticks)
+
+    def _propagate_one(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         for a, b, u in _segments(profile):
             Phi, Gam = self.segment(a, b)
             x = x @ Phi.T + u @ Gam.T
@@ -307,13 +329,16 @@ class ExactPropagator(_LinearSegmentPropagator):
         return out
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        """Superposition of the pulses on ``x Phi(T)^T``. Every row of a batch goes through the
+        one-run arithmetic (row-wise products, pulses summed in the same order), so it equals
+        the same run alone bit for bit."""
         if not self.superpose:
             return super().propagate(x, profile, t0_ticks)
         T = profile.length
         Phi, Gam = self.phi_gamma(T)
-        out = x @ Phi.T
+        out = matmul_rows(x, Phi.T)
         if np.count_nonzero(profile.u0):
-            out = out + profile.u0 @ Gam.T
+            out = out + matmul_rows(profile.u0, Gam.T)
         P = profile.cols.shape[0]
         if P == 0:
             return out
@@ -329,25 +354,30 @@ class ExactPropagator(_LinearSegmentPropagator):
                 c = int(profile.cols[p])
                 acc += amp * (self.phi_gamma(T - s)[1][:, c] - self.phi_gamma(T - e)[1][:, c])
             return out + acc
-        # zero-width pulses contribute Gamma(T - s) - Gamma(T - s) = 0: no need to drop them
+        # A pulse that does not act (zero width or amplitude) adds an exact zero to its row's
+        # sum, so each row below is its one-run sum over its acting pulses in the same order.
         cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
         rows, ps = np.nonzero((stop != start) & (amp != 0.0))
+        if not rows.size:
+            return out
         if rows.size <= max(8, n_runs // 4):
             # few pulses act (PWM batches: a few runs fire per cycle): each row as its one-run
             # propagation (the same sum, in the same order), no gather over the whole batch
-            if not rows.size:
-                return out
             acc = np.zeros_like(out)
             for r, p in zip(rows.tolist(), ps.tolist(), strict=True):
                 c = int(cols[p])
                 acc[r] += amp[r, p] * (self.phi_gamma(T - float(start[r, p]))[1][:, c]
                                        - self.phi_gamma(T - float(stop[r, p]))[1][:, c])
-            return out + acc
-        if not start.any():  # every pulse starts with the period (PWM): Gamma(T) is shared
-            out = out + amp @ Gam[:, cols].T
-            return out - np.einsum("np,npk->nk", amp, self.gamma_columns(T - stop, cols))
-        g = self.gamma_columns(T - np.stack([start, stop]), cols)  # (2, N, P', n)
-        return out + np.einsum("np,npk->nk", amp, g[0] - g[1])
+        else:
+            acting = np.unique(ps)
+            sel = cols[acting]
+            gs = self.gamma_columns(T - start[:, acting], sel)  # (N, P', n)
+            ge = self.gamma_columns(T - stop[:, acting], sel)
+            a = amp[:, acting]
+            acc = np.zeros_like(out)
+            for j in range(acting.size):  # pulse by pulse, as the one-run sum
+                acc += a[:, j, None] * (gs[:, j] - ge[:, j])
+        return out + acc
 
 
 class SwitchedExactPropagator(Propagator):
@@ -374,11 +404,8 @@ class SwitchedExactPropagator(Propagator):
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         out = np.empty_like(x)
         for i in range(x.shape[0]):
-            row = InputProfile.unchecked(profile.length, profile.u0[i: i + 1], profile.cols,
-                                         profile.amp[i: i + 1], profile.start[i: i + 1],
-                                         profile.stop[i: i + 1])
             xi = x[i: i + 1]
-            for a, b, u in _segments(row):
+            for a, b, u in _segments(_row_profile(profile, i)):
                 Phi, Gam = self.phi_gamma(self.switched.pattern(u[0]), b - a)
                 xi = xi @ Phi.T + u @ Gam.T
             out[i] = xi[0]
@@ -434,18 +461,16 @@ class RKGillPropagator(_LinearSegmentPropagator):
             if np.count_nonzero(profile.u0):
                 out = out + profile.u0 @ SK.T
             return out
-        st, sp = profile.start / h, profile.stop / h
-        if not (np.all(st == np.floor(st)) and np.all(sp == np.floor(sp))):
-            return super().propagate(x, profile, t0_ticks)
-        out = x @ PhiK.T
-        if profile.u0.any():
-            out = out + profile.u0 @ SK.T
-        if profile.cols.size == 0:
-            return out
-        S = self.sums_table(K)  # (K + 1, m, n)
-        cols = profile.cols
-        g = S[K - st.astype(np.int64), cols] - S[K - sp.astype(np.int64), cols]  # (N, P, n)
-        return out + np.einsum("np,npk->nk", profile.amp, g)
+        # a batch: every row as alone -- the rows without acting pulses by the power pair
+        # (row-wise products), the others segment by segment over their own edges
+        out = matmul_rows(x, PhiK.T)
+        if np.count_nonzero(profile.u0):
+            out = out + matmul_rows(profile.u0, SK.T)
+        acting = np.flatnonzero(np.any((profile.stop != profile.start) & (profile.amp != 0.0),
+                                       axis=1))
+        for i in acting.tolist():
+            out[i] = self._propagate_one(x[i: i + 1], _row_profile(profile, i), t0_ticks)[0]
+        return out
 
     def sums_table(self, k: int) -> FloatArray:
         """``S_j^T`` for ``j = 0 .. k`` stacked, shape (k + 1, m, n) (cached)."""
@@ -496,6 +521,11 @@ class StepwisePropagator(Propagator):
         self.tableau = tableau
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        if profile.n_runs > 1:  # each row on its own grid split at its own edges (as alone)
+            return _each_row(self._propagate_one, x, profile, t0_ticks)
+        return self._propagate_one(x, profile, t0_ticks)
+
+    def _propagate_one(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         grid = np.arange(0, profile.length + 1, self.step, dtype=float)
         pts = np.unique(np.concatenate([grid, profile.edges()]))
         edges = profile.edges()
@@ -511,7 +541,8 @@ class StepwisePropagator(Propagator):
 
 
 class AdaptivePropagator(Propagator):
-    """``solve_ivp`` over each piece between edges (batch flattened into one ODE)."""
+    """``solve_ivp`` over each piece between edges, each run of a batch alone (its own steps and
+    error control: a run's result does not depend on the other runs)."""
 
     def __init__(
         self, plant: Plant, clock: TickClock, method: str,
@@ -524,6 +555,11 @@ class AdaptivePropagator(Propagator):
         self.atol = atol
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
+        if profile.n_runs > 1:
+            return _each_row(self._propagate_one, x, profile, t0_ticks)
+        return self._propagate_one(x, profile, t0_ticks)
+
+    def _propagate_one(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         tick = self.clock.tick_s
         shape = x.shape
         for a, b, u in _segments(profile):

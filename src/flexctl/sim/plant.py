@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from flexctl._validate import finite_array
 from flexctl.errors import ParameterError
+from flexctl.sim.rowwise import matmul_rows
 
 __all__ = ["LinearPlant", "SwitchedLinearPlant", "NonlinearPlant", "Plant"]
 
@@ -126,7 +127,7 @@ class LinearPlant:
 
     def f(self, t: float, x: FloatArray, u: FloatArray) -> FloatArray:
         """Derivative ``A x + B u`` for a batch ``x`` (N, n), ``u`` (N, m)."""
-        return x @ self.A.T + u @ self.B.T
+        return matmul_rows(x, self.A.T) + matmul_rows(u, self.B.T)
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,7 +208,7 @@ class SwitchedLinearPlant:
 
     def f(self, t: float, x: FloatArray, u: FloatArray) -> FloatArray:
         """Derivative ``A(u) x + B u`` for a batch ``x`` (N, n), ``u`` (N, m)."""
-        dx = x @ self.A.T + u @ self.B.T
+        dx = matmul_rows(x, self.A.T) + matmul_rows(u, self.B.T)
         st = self.switch_states
         off = u[:, self.switch_cols] == 0.0  # (N, r)
         dx[:, st] += np.where(off, self.off_values - self.A[st, st], 0.0) * x[:, st]
