@@ -12,8 +12,7 @@ the wheels' speed loop) and the pitch filter.
   damping and inertia (81 plants), worst spectral radius and where;
 * PWM describing-function gain range (thruster modes): spectral radius over the gain range;
 * per loop: the z-plane root locus of the closed loop versus a gain ``k`` in ``[0, 2]`` on that
-  axis' command (the rlocus continuation, as :func:`flexctl.rlocus.parameter_locus` matrix
-  form, with a cheaper residual) and the Bode data of ``L``
+  axis' command (:func:`flexctl.rlocus.parameter_locus`, matrix form) and the Bode data of ``L``
   (:func:`flexctl.lti.frequency.frequency_response`).
 
 :meth:`DesignRecord.as_dict` is JSON-ready; figures live in :mod:`flexctl.control.plot`.
@@ -34,7 +33,7 @@ from flexctl.control.loop import AXES, DiscreteController, LoopModel, Perturbati
 from flexctl.control.requirements import Requirements
 from flexctl.errors import ParameterError
 from flexctl.lti.frequency import FrequencyResponse, Margins, frequency_response
-from flexctl.rlocus import ParameterLocusData
+from flexctl.rlocus import ParameterLocusData, parameter_locus
 from flexctl.spacecraft import HybridModel, SpacecraftDescription, assemble
 
 __all__ = ["DesignRecord", "RobustnessResult", "analyse_design", "design_inputs",
@@ -217,53 +216,8 @@ class DesignRecord:
 
 
 def _axis_locus(lm: LoopModel, axis: int) -> ParameterLocusData:
-    """Locus of the closed-loop eigenvalues versus the gain ``k`` in [0, 2] on one axis.
-
-    The root tracking is the rlocus package's continuation (:func:`continue_roots`, as in
-    :func:`flexctl.rlocus.parameter_locus` with ``form="matrix"``), with an eigenpair backward
-    error ``||A v - z v|| / (||A|| ||v||)`` as the residual: O(n^3) per gain, where the matrix
-    form's smallest singular value of ``A - z I`` per root costs O(n^4) per gain (~25 s per
-    axis for the order-73 frequency-shaping loop).
-    """
-    from flexctl.rlocus.continuation import RootProvider, continue_roots, match
-
-    cache: dict[float, tuple[NDArray[np.complex128], NDArray[np.complex128], float]] = {}
-
-    def eig(k: float) -> tuple[NDArray[np.complex128], NDArray[np.complex128], float]:
-        if k not in cache:
-            a = lm.axis_closed(axis, k)
-            w, vec = np.linalg.eig(a)
-            cache[k] = (np.asarray(w, complex), np.asarray(vec, complex),
-                        float(np.linalg.norm(a, 2)))
-        return cache[k]
-
-    def seeds(ps: NDArray[np.float64]) -> tuple[NDArray[np.complex128], None, None]:
-        return np.asarray([eig(float(p))[0] for p in ps]), None, None
-
-    def refine(guess: NDArray[np.complex128], ps: NDArray[np.float64]
-               ) -> tuple[NDArray[np.complex128], NDArray[np.bool_], None, None]:
-        r, _, _ = seeds(ps)
-        perm = match(guess, r)
-        return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None, None
-
-    def residual(r: NDArray[np.complex128], ps: NDArray[np.float64]) -> NDArray[np.float64]:
-        out = np.zeros(r.shape)
-        for i, p in enumerate(ps):
-            w, vec, nrm = eig(float(p))
-            perm = match(r[i:i + 1], w[None, :])[0]
-            a = lm.axis_closed(axis, float(p))
-            v = vec[:, perm]
-            res = np.linalg.norm(a @ v - v * r[i][None, :], axis=0)
-            out[i] = res / (max(nrm, 1e-300) * np.linalg.norm(v, axis=0))
-        return out
-
-    grid = np.linspace(0.0, 2.0, 17)
-    first = seeds(grid[:1])[0]
-    prov = RootProvider(seeds=seeds, refine=refine, residual=residual,
-                        features=np.zeros(0, complex),
-                        scale=max(float(np.max(np.abs(first))), 1e-300))
-    res = continue_roots(prov, grid, max_rel_step=1.0, geometric=False)
-    return ParameterLocusData(params=res.params, roots=res.roots, residuals=res.residuals)
+    return parameter_locus(lambda k: lm.axis_closed(axis, k), 0.0, 2.0, form="matrix",
+                           n_initial=17, max_rel_step=1.0)
 
 
 def analyse_design(
