@@ -99,6 +99,9 @@ def _scales_and_gap(r: CArr, features: CArr, scale: float) -> tuple[FArr, FArr]:
     The second is the matching certificate's separation (see :func:`_segment_data`).
     """
     m, n = r.shape
+    if m > _BLOCK:
+        parts = [_scales_and_gap(r[i : i + _BLOCK], features, scale) for i in range(0, m, _BLOCK)]
+        return (np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]))
     tol = 1e-7 * np.maximum(scale, np.abs(r))
     tol2 = np.where(tol > 0, tol * tol, 1e-300)
     d2 = sqdist(r, r)
@@ -144,6 +147,11 @@ def _floor(sc: FArr, acc: FArr | None) -> FArr:
     return np.asarray(np.maximum(sc, ACCURACY_FACTOR * acc))
 
 
+#: Rows per block of the (rows, n, n) distance arrays: small enough to stay in cache (the
+#: blocked loop is about twice as fast as one pass over a few MB for n = 20).
+_BLOCK = 128
+
+
 def sqdist(a: CArr, b: CArr) -> FArr:
     """``out[s, j, i] = |a[s, i] - b[s, j]|^2`` (S, m, n), from real arithmetic.
 
@@ -165,7 +173,9 @@ def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
     that choice is already optimal; ``linear_sum_assignment`` on ``|pred - nxt|`` runs only for
     the other rows.
     """
-    am = np.argmin(sqdist(pred, nxt), axis=1)
+    am = np.concatenate([np.argmin(sqdist(pred[i : i + _BLOCK], nxt[i : i + _BLOCK]), axis=1)
+                         for i in range(0, pred.shape[0], _BLOCK)]) if pred.shape[0] else (
+        np.zeros(pred.shape, dtype=np.intp))
     n = pred.shape[1]
     good = np.all(np.sort(am, axis=1) == np.arange(n)[None, :], axis=1)
     for s in np.flatnonzero(~good):

@@ -52,6 +52,8 @@ def _nearest(r: CArr) -> FArr:
     n = r.shape[1]
     if n < 2:
         return np.full(r.shape, np.inf)
+    if r.shape[0] > 128:  # blocks that stay in cache
+        return np.concatenate([_nearest(r[i : i + 128]) for i in range(0, r.shape[0], 128)])
     d2 = sqdist(r, r)
     d2[:, np.arange(n), np.arange(n)] = np.inf
     return np.asarray(np.sqrt(np.min(d2, axis=1)))
