@@ -263,6 +263,10 @@ class _Loop:
         self.counts0 = _readonly(np.zeros((n, 6), dtype=np.int64))
         self.u0 = _readonly(np.zeros((n, N_INPUTS)))
         self.start6 = _readonly(np.zeros((n, 6)))
+        empty = _readonly(np.zeros((n, 0)))  # no pulse: the profile of a cycle without firing
+        self.prof_zero = InputProfile.unchecked(self.period_ticks, self.u0,
+                                                _readonly(np.zeros(0, dtype=np.int64)), empty,
+                                                empty, empty)
         self.counts_per_nm = setup.pwm.counts_per_nm
         self.orbit_ref = sc.pitch_orbit_reference
         self.fixed_plant = sc.paddle_rate_deg_per_day == 0.0
@@ -434,7 +438,11 @@ class _Loop:
         L = self.period_ticks
         fired = bool(np.count_nonzero(counts))
         stop_thr = counts * float(self.count_ticks) if fired else self.start6  # pulse ends
-        if seg is None and not self.dist:  # thrusters only: the pulses [0, counts) ms
+        if seg is None and not self.dist and not fired:  # no input at all over the period
+            prof = self.prof_zero
+            if apply:
+                self.u_end = self.u0
+        elif seg is None and not self.dist:  # thrusters only: the pulses [0, counts) ms
             prof = InputProfile.unchecked(L, self.u0, THRUST_COLS, self.forces, self.start6,
                                           stop_thr)
             if apply:

@@ -172,6 +172,15 @@ class PDController:
         """One cycle of the PD law (in ``dtype`` arithmetic)."""
         dt = self._kp.dtype
         kp, kd = self._kp, self._kd
+        if dt == np.float64:  # no conversions (the same operations as below, fewer calls)
+            err64 = np.subtract(meas.attitude_rad, meas.command_rad)
+            rate64 = meas.rate_rad_s
+            if meas.command_rate_rad_s is not None:
+                rate64 = np.subtract(rate64, meas.command_rate_rad_s)
+            torque64 = np.subtract(np.negative(np.multiply(kp, err64)), np.multiply(kd, rate64))
+            if self.actuator == "thrusters":
+                return Commands(thruster_torque_nm=torque64), None
+            return Commands(wheel_torque_nm=torque64), None
         err = meas.attitude_rad.astype(dt) - meas.command_rad.astype(dt)
         rate = meas.rate_rad_s.astype(dt)
         if meas.command_rate_rad_s is not None:
