@@ -134,3 +134,23 @@ def test_unchecked_kernels_equal_the_checked_ones(rng):
     np.testing.assert_allclose(a2.angle - ang, math.radians(0.001) * gi[:, 0, :], rtol=1e-12)
     with pytest.raises(ParameterError, match="sensors.iru_noise"):
         ps.measure_iru(ang, rat, noisy)
+
+
+def test_scalar_sensor_model_is_the_array_model_bit_for_bit(params):
+    # the single-run loop senses in Python floats: same bits as the array kernels, including
+    # halfway cases (round half to even) and the sign of zero readings
+    rng = np.random.default_rng(3)
+    lsb = params.earth_sensor_lsb
+    x = np.concatenate([rng.standard_normal(2000) * 50 * lsb,
+                        (np.arange(-20, 21) + 0.5) * lsb, [0.0, -0.0, -0.2 * lsb, 0.3 * lsb]])
+    ref = ps._quantize_unchecked(x, lsb)
+    got = np.array([ps._quantize_scalar(float(v), lsb) for v in x])
+    assert np.array_equal(ref.view(np.int64), got.view(np.int64))
+    pitch, rate = rng.standard_normal(500) * 1e-3, rng.standard_normal(500) * 1e-5
+    na, nr = rng.standard_normal(500) * 1e-4, rng.standard_normal(500) * 1e-5
+    pm = ps._measure_pitch_scaled(pitch, rate, na, nr, params)
+    for i in range(500):
+        a, r = ps._measure_pitch_scalar(float(pitch[i]), float(rate[i]), float(na[i]),
+                                        float(nr[i]), params)
+        assert np.float64(a).view(np.int64) == pm.angle[i].view(np.int64)
+        assert np.float64(r).view(np.int64) == pm.rate[i].view(np.int64)

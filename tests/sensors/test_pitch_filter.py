@@ -153,3 +153,26 @@ def test_from_description_equals_from_constants(constants):
         pf.PitchFilterParams.from_constants(constants)
     assert ps.PitchSensorParams.from_description(desc.sensors) == \
         ps.PitchSensorParams.from_constants(constants)
+
+
+def test_scalar_filter_step_is_the_array_step_bit_for_bit():
+    from flexctl.sensors.pitch_filter import (
+        PitchFilterParams,
+        PitchFilterState,
+        _pitch_filter_step_scalar,
+        pitch_filter_step,
+    )
+
+    rng = np.random.default_rng(5)
+    p = PitchFilterParams(dt=0.25)
+    n = 300
+    state = PitchFilterState(*(rng.standard_normal(n) * 1e-3 for _ in range(4)))
+    th, rt = rng.standard_normal(n) * 1e-3, rng.standard_normal(n) * 1e-5
+    for _ in range(5):  # a few steps: the recursion stays identical
+        new = pitch_filter_step(state, th, rt, p)
+        for i in range(n):
+            got = _pitch_filter_step_scalar(tuple(float(a[i]) for a in state), float(th[i]),
+                                            float(rt[i]), p)
+            want = tuple(a[i] for a in new)
+            assert np.array_equal(np.array(got).view(np.int64), np.array(want).view(np.int64))
+        state = new

@@ -67,11 +67,17 @@ from flexctl.ets6.telemetry import Telemetry
 from flexctl.sensors.pitch import (
     PitchSensorParams,
     _measure_iru_unchecked,
+    _measure_pitch_scalar,
     _measure_pitch_scaled,
     draw_pitch_noise,
     scaled_pitch_noise,
 )
-from flexctl.sensors.pitch_filter import PitchFilterParams, pitch_filter_init, pitch_filter_step
+from flexctl.sensors.pitch_filter import (
+    PitchFilterParams,
+    _pitch_filter_step_scalar,
+    pitch_filter_init,
+    pitch_filter_step,
+)
 from flexctl.sim import Adaptive, Exact, InputProfile, RKGill, TickClock, simulate
 from flexctl.sim.integrators import Integrator
 from flexctl.sim.rowwise import matmul_rows
@@ -221,6 +227,11 @@ class _Loop:
         self.noise = np.stack(noise, axis=1)  # (K+1, N, 2)
         # the sensors' noise terms [rad], [rad/s] for every cycle, once per run
         self.noise_angle, self.noise_rate = scaled_pitch_noise(self.noise, setup.sensors)
+        # a single run with an ideal IRU senses in Python floats (see _sense_one)
+        self.scalar = n == 1 and setup.sensors.iru_ideal
+        self.noise_angle1: list[float] = self.noise_angle[:, 0].tolist()
+        self.noise_rate1: list[float] = self.noise_rate[:, 0].tolist()
+        self.filt1: tuple[float, float, float, float] | None = None
         self.residue = np.zeros((n, 3))
         self.fired_total = np.zeros((n, 6), dtype=np.int64)
         self.wheel_speed = np.tile(np.asarray(sc.initial_wheel_speed_rpm) * math.pi / 30.0,
@@ -362,21 +373,10 @@ class _Loop:
         pacc = matmul_rows(x, ep.pacc_from_x)
         if self.u_end is not self.u0:  # the input at the end of the last cycle was not zero
             pacc = pacc + matmul_rows(self.u_end, ep.pacc_from_u)
-        sens = setup.sensors
-        iru = _measure_iru_unchecked(att[:, 0::2], rate[:, 0::2], sens, None)  # roll and yaw
-        orbit_ref = self.orbit_ref
-        w_o = sens.orbit_rate_rad_s
-        # the sensors see pitch relative to the orbit frame; the RIGA reads the inertial rate,
-        # i.e. the relative rate plus the orbit rate (the bias the kernel adds)
-        pitch_rel = att[:, 1] - w_o * t_s if orbit_ref else att[:, 1]
-        rate_rel = rate[:, 1] - w_o if orbit_ref else rate[:, 1]
-        pm = _measure_pitch_scaled(pitch_rel, rate_rel, self.noise_angle[k], self.noise_rate[k],
-                                   sens)
-        if self.filt is None:
-            self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
-        self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
-        pitch_est = self.filt.angle + w_o * t_s if orbit_ref else self.filt.angle
-        pitch_rate_est = self.filt.rate + w_o if orbit_ref else self.filt.rate
+        if self.scalar:
+            att_m, rate_m, pitch_log, pm_angle, pm_rate = self._sense_one(x, nd, k, t_s)
+        else:
+            att_m, rate_m, pitch_log, pm_angle, pm_rate = self._sense(att, rate, k, t_s)
         wheels_idle = self.wheels_zero
         if wheels_idle and not (rotated and self.angle_inc.any()):  # no pulses (same result)
             pulses = self.pulses0
@@ -389,19 +389,13 @@ class _Loop:
             self.command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
             self.command.setflags(write=False)  # shared by the cycles with the same command
         command = self.command
-        att_m = np.empty((n, 3))
-        att_m[:, 0::2] = iru.angle
-        att_m[:, 1] = pitch_est
-        rate_m = np.empty((n, 3))
-        rate_m[:, 0::2] = iru.rate
-        rate_m[:, 1] = pitch_rate_est
         meas = Measurements(
             t_s=t_s,
             attitude_rad=att_m,
             rate_rad_s=rate_m,
             command_rad=command,
-            pitch_sensor_rad=pm.angle,
-            riga_rate_rad_s=pm.rate,
+            pitch_sensor_rad=pm_angle,
+            riga_rate_rad_s=pm_rate,
             pacc_m_s2=pacc,
             wheel_speed_rad_s=measured_speed,
             command_rate_rad_s=self.cmd_rate,
@@ -431,8 +425,7 @@ class _Loop:
                 self.momentum_cmd = wc.momentum_cmd
                 self.wheels_zero = False  # recomputed when the wheels' cycle is finished
             seg = wheel_segment(self.wheel_speed, wc.motor_torque, self.period_s, setup.wheels)
-        self._log(k, x, torque_log, counts, pulses,
-                  (pitch_est, pitch_rate_est, pm.angle, pm.rate), pacc)
+        self._log(k, x, torque_log, counts, pulses, pitch_log, pacc)
         if self.fine_step is not None:
             self.tel.record_fine(t_ticks // self.fine_step, t_s, x)
         L = self.period_ticks
@@ -463,6 +456,56 @@ class _Loop:
             if self.tel.inputs is not None:
                 self.tel.inputs.append(prof)
         return prof
+
+    def _sense(self, att: FloatArray, rate: FloatArray, k: int, t_s: float) -> tuple[Any, ...]:
+        """IRU, Earth sensor, RIGA and pitch filter of cycle ``k`` (batch arrays): attitude and
+        rate measurements (N, 3), the pitch row of the log, the sensor and RIGA readings."""
+        setup, n = self.setup, self.n
+        sens = setup.sensors
+        iru = _measure_iru_unchecked(att[:, 0::2], rate[:, 0::2], sens, None)  # roll and yaw
+        orbit_ref = self.orbit_ref
+        w_o = sens.orbit_rate_rad_s
+        # the sensors see pitch relative to the orbit frame; the RIGA reads the inertial rate,
+        # i.e. the relative rate plus the orbit rate (the bias the kernel adds)
+        pitch_rel = att[:, 1] - w_o * t_s if orbit_ref else att[:, 1]
+        rate_rel = rate[:, 1] - w_o if orbit_ref else rate[:, 1]
+        pm = _measure_pitch_scaled(pitch_rel, rate_rel, self.noise_angle[k], self.noise_rate[k],
+                                   sens)
+        if self.filt is None:
+            self.filt = pitch_filter_init(pm.angle, 0.0, -sens.orbit_rate_rad_s)
+        self.filt = pitch_filter_step(self.filt, pm.angle, pm.rate, setup.pitch_filter)
+        pitch_est = self.filt.angle + w_o * t_s if orbit_ref else self.filt.angle
+        pitch_rate_est = self.filt.rate + w_o if orbit_ref else self.filt.rate
+        att_m = np.empty((n, 3))
+        att_m[:, 0::2] = iru.angle
+        att_m[:, 1] = pitch_est
+        rate_m = np.empty((n, 3))
+        rate_m[:, 0::2] = iru.rate
+        rate_m[:, 1] = pitch_rate_est
+        return (att_m, rate_m, (pitch_est, pitch_rate_est, pm.angle, pm.rate), pm.angle,
+                pm.rate)
+
+    def _sense_one(self, x: FloatArray, nd: int, k: int, t_s: float) -> tuple[Any, ...]:
+        """:meth:`_sense` of a single run with an ideal IRU, in Python floats (the same
+        operations: bit for bit, tested against the batch path)."""
+        sens = self.setup.sensors
+        roll, pitch, yaw = x[0, 3:6].tolist()
+        roll_r, pitch_r, yaw_r = x[0, nd + 3: nd + 6].tolist()
+        w_o = sens.orbit_rate_rad_s
+        orbit_ref = self.orbit_ref
+        if orbit_ref:
+            pitch, pitch_r = pitch - w_o * t_s, pitch_r - w_o
+        angle, rate = _measure_pitch_scalar(pitch, pitch_r, self.noise_angle1[k],
+                                            self.noise_rate1[k], sens)
+        f = self.filt1
+        if f is None:
+            f = (-w_o, 0.0, 0.0, angle)
+        f = _pitch_filter_step_scalar(f, angle, rate, self.setup.pitch_filter)
+        self.filt1 = f
+        est = f[3] + w_o * t_s if orbit_ref else f[3]
+        rate_est = f[2] + w_o if orbit_ref else f[2]
+        return (np.array(((roll, est, yaw),)), np.array(((roll_r, rate_est, yaw_r),)),
+                (est, rate_est, angle, rate), np.array((angle,)), np.array((rate,)))
 
     def _control_blocks(self, meas: Measurements) -> Commands:
         """The controller on blocks of ``_CTL_BLOCK`` rows (see ``__init__``)."""

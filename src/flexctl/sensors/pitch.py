@@ -172,6 +172,24 @@ def _quantize_unchecked(x: NDArray[np.float64], lsb: float) -> NDArray[np.float6
     return np.multiply(np.rint(np.divide(x, lsb)), lsb)
 
 
+def _quantize_scalar(x: float, lsb: float) -> float:
+    """:func:`_quantize_unchecked` of one finite float, bit for bit (Python floats: a single run's
+    hot loop). ``round`` rounds half to even like ``np.rint``; a zero keeps the sign ``np.rint``
+    gives it (the sign of ``x / lsb``)."""
+    q = x / lsb
+    r = round(q)
+    return r * lsb if r else math.copysign(0.0, q) * lsb
+
+
+def _measure_pitch_scalar(pitch: float, pitch_rate: float, angle_noise: float,
+                          rate_noise: float, params: PitchSensorParams) -> tuple[float, float]:
+    """:func:`_measure_pitch_scaled` of one run in Python floats, bit for bit: (angle [rad],
+    rate [rad/s])."""
+    angle = _quantize_scalar(pitch + angle_noise, params.earth_sensor_lsb)
+    rate = _quantize_scalar((pitch_rate + params.orbit_rate_rad_s) + rate_noise, params.riga_lsb)
+    return angle, rate
+
+
 def draw_pitch_noise(rng: np.random.Generator, n_cycles: int) -> NDArray[np.float64]:
     """Standard-normal samples for the pitch sensors of one run, shape (n_cycles, 2).
 

@@ -173,6 +173,22 @@ def pitch_filter_step(
     return PitchFilterState(x=x, xdot=xdot, rate=rate, angle=angle)
 
 
+def _pitch_filter_step_scalar(
+    state: tuple[float, float, float, float], measured_angle: float, measured_rate: float,
+    params: PitchFilterParams,
+) -> tuple[float, float, float, float]:
+    """:func:`pitch_filter_step` of one run in Python floats (the same operations in the same
+    order: bit for bit), state and result as ``(x, xdot, rate, angle)``."""
+    x0, xdot0, rate0, angle0 = state
+    half = 0.5 * params.dt
+    e = measured_angle - angle0
+    xdot = e * params.K2
+    x = x0 + (xdot + xdot0) * half
+    rate = (measured_rate + e * params.K1) + x
+    angle = angle0 + (rate + rate0) * half
+    return x, xdot, rate, angle
+
+
 def pitch_filter_run(
     state: PitchFilterState,
     measured_angle: ArrayLike,
