@@ -25,7 +25,10 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 # Main job: the analysis report(s), written into $(OUT)/
 demo: $(VENV)/.installed
 	$(BIN)/flexctl balloon analyze --out $(OUT)/balloon
-	$(BIN)/flexctl ets6 simulate --out $(OUT)/ets6
+	$(BIN)/flexctl ets6 modes
+	for mode in lqg freqshape wheel; do \
+	    $(BIN)/flexctl ets6 simulate --mode $$mode --out $(OUT)/ets6-$$mode || exit 1; \
+	done
 
 # Lint, type-check and the default (fast) test suite
 test: $(VENV)/.installed-dev
