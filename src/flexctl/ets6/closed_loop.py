@@ -279,6 +279,8 @@ class _Loop:
                                                 _readonly(np.zeros(0, dtype=np.int64)), empty,
                                                 empty, empty)
         self.counts_per_nm = setup.pwm.counts_per_nm
+        self.min_counts = float(max(setup.pwm.min_counts, 1))  # as _pwm_step_unchecked
+        self.counts_per_nm1: list[float] = np.broadcast_to(self.counts_per_nm, (3,)).tolist()
         self.orbit_ref = sc.pitch_orbit_reference
         self.fixed_plant = sc.paddle_rate_deg_per_day == 0.0
         # telemetry rows, buffered and written _CHUNK at a time by Telemetry.record (one call
@@ -303,11 +305,17 @@ class _Loop:
             self.buf_k0 = k
         self.buf_x[j] = x
         self.buf_torque[j] = torque
-        self.buf_counts[j] = counts
-        self.buf_wheel[j] = self.wheel_speed
-        self.buf_pulses[j] = pulses
-        bp = self.buf_pitch[j]
-        bp[0], bp[1], bp[2], bp[3] = pitch
+        if counts is not self.counts0:  # the buffers are zeroed after each flush
+            self.buf_counts[j] = counts
+        if not self.wheels_zero:
+            self.buf_wheel[j] = self.wheel_speed
+        if pulses is not self.pulses0:
+            self.buf_pulses[j] = pulses
+        if self.scalar:  # four floats
+            self.buf_pitch[j, :, 0] = pitch
+        else:
+            bp = self.buf_pitch[j]
+            bp[0], bp[1], bp[2], bp[3] = pitch
         self.buf_pacc[j] = pacc
         if not self.fixed_plant:  # the momentum rows change with the paddle angle
             ep = self.ep
@@ -342,6 +350,9 @@ class _Loop:
             pitch_rate_est=pitch[1], pitch_sensor=pitch[2], riga=pitch[3],
             pacc=self.buf_pacc[:m].reshape(m * n, 6), momentum=mom,
         )
+        self.buf_counts[:m] = 0
+        self.buf_wheel[:m] = 0.0
+        self.buf_pulses[:m] = 0
         self.buf_n = 0
 
     def plant_update(self, t_ticks: int) -> Any:
@@ -389,17 +400,8 @@ class _Loop:
             self.command = np.repeat(self.cmd_table[k: k + 1], n, axis=0)
             self.command.setflags(write=False)  # shared by the cycles with the same command
         command = self.command
-        meas = Measurements(
-            t_s=t_s,
-            attitude_rad=att_m,
-            rate_rad_s=rate_m,
-            command_rad=command,
-            pitch_sensor_rad=pm_angle,
-            riga_rate_rad_s=pm_rate,
-            pacc_m_s2=pacc,
-            wheel_speed_rad_s=measured_speed,
-            command_rate_rad_s=self.cmd_rate,
-        )
+        meas = Measurements.unchecked(t_s, att_m, rate_m, command, pm_angle, pm_rate, pacc,
+                                      measured_speed, self.cmd_rate)
         if self.ctl_rowwise:
             cmds, self.cstate = self.controller.step(self.cstate, meas)
         else:
@@ -409,11 +411,21 @@ class _Loop:
         if cmds.thruster_torque_nm is not None:
             tq = _controller_output("thruster_torque_nm", cmds.thruster_torque_nm, n)
             torque_log = tq
-            pw = _pwm_step_unchecked(self.residue, tq * self.counts_per_nm, setup.pwm,
-                                     self.fired_total)
-            counts = pw.counts
-            if apply:
-                self.residue, self.fired_total = pw.residue, pw.fired_total
+            quiet = None
+            if n == 1 and tq.shape == (1, 3):  # one run: the no-firing test in Python floats
+                w = [r + t * c for r, t, c in zip(self.residue[0].tolist(), tq[0].tolist(),
+                                                  self.counts_per_nm1, strict=True)]
+                if max(abs(w[0]), abs(w[1]), abs(w[2])) < self.min_counts:
+                    quiet = w  # rule 3 on every axis: the signed w is the residue
+            if quiet is not None:
+                if apply:
+                    self.residue = np.array((quiet,))
+            else:
+                pw = _pwm_step_unchecked(self.residue, tq * self.counts_per_nm, setup.pwm,
+                                         self.fired_total)
+                counts = pw.counts
+                if apply:
+                    self.residue, self.fired_total = pw.residue, pw.fired_total
         wheel_cmd = cmds.wheel_torque_nm
         seg = None
         if wheel_cmd is not None or not wheels_idle:
@@ -578,7 +590,8 @@ def _controller_output(name: str, value: Any, n: int) -> FloatArray:
         except ValueError:
             raise ParameterError(f"controller.{name}", arr.shape,
                                  f"must broadcast to shape ({n}, 3)") from None
-    if not math.isfinite(np.add.reduce(arr, axis=None)):  # one reduction: NaN/inf shows
+    total = sum(arr.ravel().tolist()) if arr.size <= 3 else np.add.reduce(arr, axis=None)
+    if not math.isfinite(total):  # one reduction: NaN/inf shows
         raise ParameterError(f"controller.{name}", "values", "must be finite")
     return arr
 
@@ -646,7 +659,8 @@ def run_closed_loop(
     res = simulate(
         setup.plant0.plant, integrator, x0,
         duration_ticks=sc.n_cycles * loop.period_ticks, period_ticks=loop.period_ticks,
-        clock=clock, controller=loop, plant_update=loop.plant_update, record=False,
+        clock=clock, controller=loop,
+        plant_update=None if loop.fixed_plant else loop.plant_update, record=False,
         progress=progress, sample_ticks=sample, observer=observer,
     )
     loop.cycle(res.state.t_ticks, res.state.x, apply=False)  # final sample and log

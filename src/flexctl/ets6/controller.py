@@ -64,6 +64,22 @@ class Measurements:
     wheel_speed_rad_s: FloatArray
     command_rate_rad_s: FloatArray | None = None
 
+    @classmethod
+    def unchecked(cls, t_s: float, attitude_rad: FloatArray, rate_rad_s: FloatArray,
+                  command_rad: FloatArray, pitch_sensor_rad: FloatArray,
+                  riga_rate_rad_s: FloatArray, pacc_m_s2: FloatArray,
+                  wheel_speed_rad_s: FloatArray,
+                  command_rate_rad_s: FloatArray | None = None) -> Measurements:
+        """The same record, built without the frozen dataclass's per-field ``__setattr__``
+        (the closed loop builds one per cycle; the fields are as in the constructor)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(t_s=t_s, attitude_rad=attitude_rad, rate_rad_s=rate_rad_s,
+                            command_rad=command_rad, pitch_sensor_rad=pitch_sensor_rad,
+                            riga_rate_rad_s=riga_rate_rad_s, pacc_m_s2=pacc_m_s2,
+                            wheel_speed_rad_s=wheel_speed_rad_s,
+                            command_rate_rad_s=command_rate_rad_s)
+        return obj
+
 
 @dataclass(frozen=True, eq=False)
 class Commands:

@@ -290,6 +290,7 @@ class ExactPropagator(_LinearSegmentPropagator):
         self.grid = float(grid_ticks)
         self._dense = np.zeros((0, plant.n_inputs, plant.n_states))  # [L / grid, col, :]
         self._filled = np.zeros(0, dtype=bool)
+        self._zero_u0: FloatArray | None = None  # last read-only base input seen to be zero
 
     def phi_gamma(self, length: float) -> tuple[FloatArray, FloatArray]:
         """(Phi, Gamma) over ``length`` ticks (cached per distinct length)."""
@@ -337,8 +338,12 @@ class ExactPropagator(_LinearSegmentPropagator):
         T = profile.length
         Phi, Gam = self.phi_gamma(T)
         out = matmul_rows(x, Phi.T)
-        if np.count_nonzero(profile.u0):
-            out = out + matmul_rows(profile.u0, Gam.T)
+        u0 = profile.u0
+        if u0 is not self._zero_u0:
+            if np.count_nonzero(u0):
+                out = out + matmul_rows(u0, Gam.T)
+            elif u0.base is None and not u0.flags.writeable:  # a caller's shared read-only zero
+                self._zero_u0 = u0
         P = profile.cols.shape[0]
         if P == 0:
             return out

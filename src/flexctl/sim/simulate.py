@@ -193,7 +193,7 @@ def simulate(
                         observer(t + a, x)
                     x = prop.propagate(x, prof.window(a, a + sample_ticks), t + a)
             t += period_ticks
-            if not math.isfinite(float(x.sum())):  # one reduction: NaN/inf anywhere shows
+            if not math.isfinite(np.add.reduce(x, axis=None)):  # NaN/inf anywhere shows
                 raise ParameterError("simulation", float(t * clock.tick_s),
                                      "state became non-finite")
             if xs is not None:
