@@ -509,3 +509,25 @@ def test_every_run_of_a_batch_equals_the_run_alone_bit_for_bit(mode) -> None:
         assert np.abs(df[[f"wheel_speed_rpm_{j}" for j in range(1, 5)]].to_numpy()).max() > 0
     else:
         assert df[[f"thruster_counts_{j}" for j in range(1, 7)]].to_numpy().sum() > 0
+
+
+@pytest.mark.parametrize("with_rate", [False, True])
+def test_pd_step_of_one_run_equals_its_row_of_a_batch(with_rate) -> None:
+    # one run takes the Python-float path of PDController.step, a batch the array path
+    from flexctl.ets6.controller import Measurements
+
+    rng = np.random.default_rng(9)
+    n = 50
+    ctl = PDController((1.0, 2.5, 0.7), (30.0, 11.0, 25.0), actuator="thrusters")
+    arrs = [rng.standard_normal((n, 3)) * 1e-3 for _ in range(3)]
+    crate = rng.standard_normal((n, 3)) * 1e-5 if with_rate else None
+    extra = (np.zeros(n), np.zeros(n), np.zeros((n, 6)), np.zeros((n, 4)))
+
+    def meas(sl):
+        return Measurements(0.0, arrs[0][sl], arrs[1][sl], arrs[2][sl], *(e[sl] for e in extra),
+                            command_rate_rad_s=None if crate is None else crate[sl])
+
+    batch = ctl.step(None, meas(slice(None)))[0].thruster_torque_nm
+    for i in range(n):
+        one = ctl.step(None, meas(slice(i, i + 1)))[0].thruster_torque_nm
+        assert np.array_equal(one.view(np.int64), batch[i: i + 1].view(np.int64))

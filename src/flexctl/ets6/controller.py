@@ -144,6 +144,8 @@ class PDController:
     dtype: Any = np.float64
     _kp: NDArray[Any] = field(init=False, repr=False, compare=False)
     _kd: NDArray[Any] = field(init=False, repr=False, compare=False)
+    _kp_list: list[float] = field(init=False, repr=False, compare=False)
+    _kd_list: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -156,6 +158,8 @@ class PDController:
         dt = np.dtype(self.dtype)
         object.__setattr__(self, "_kp", np.asarray(self.kp, dtype=dt))
         object.__setattr__(self, "_kd", np.asarray(self.kd, dtype=dt))
+        object.__setattr__(self, "_kp_list", self._kp.astype(np.float64).tolist())
+        object.__setattr__(self, "_kd_list", self._kd.astype(np.float64).tolist())
 
     @classmethod
     def from_bandwidth(
@@ -188,6 +192,19 @@ class PDController:
         """One cycle of the PD law (in ``dtype`` arithmetic)."""
         dt = self._kp.dtype
         kp, kd = self._kp, self._kd
+        if dt == np.float64 and meas.attitude_rad.shape == (1, 3):
+            # one run: the same operations in Python floats (bit for bit), fewer NumPy calls
+            att, cmd = meas.attitude_rad[0].tolist(), meas.command_rad[0].tolist()
+            rt = meas.rate_rad_s[0].tolist()
+            if meas.command_rate_rad_s is not None:
+                rt = [r - c for r, c in zip(rt, meas.command_rate_rad_s[0].tolist(), strict=True)]
+            kpl, kdl = self._kp_list, self._kd_list
+            t1 = np.array(((-(kpl[0] * (att[0] - cmd[0])) - kdl[0] * rt[0],
+                            -(kpl[1] * (att[1] - cmd[1])) - kdl[1] * rt[1],
+                            -(kpl[2] * (att[2] - cmd[2])) - kdl[2] * rt[2]),))
+            if self.actuator == "thrusters":
+                return Commands(thruster_torque_nm=t1), None
+            return Commands(wheel_torque_nm=t1), None
         if dt == np.float64:  # no conversions (the same operations as below, fewer calls)
             err64 = np.subtract(meas.attitude_rad, meas.command_rad)
             rate64 = meas.rate_rad_s

@@ -38,10 +38,10 @@ def matmul_rows(a: NDArray[Any], b: NDArray[Any]) -> NDArray[Any]:
     ndarray, shape (..., m)
         Row ``r`` equals ``a_r[None, :] @ b`` bit for bit, independently of the other rows.
     """
+    if a.ndim == 2 and a.shape[0] == 1:
+        return a @ b
     if a.ndim == 1:
         return np.asarray(a[None, :] @ b)[0]
-    if a.ndim == 2 and a.shape[0] == 1:
-        return np.asarray(a @ b)
     lead = a.shape[:-1]
     rows = a.reshape(-1, 1, a.shape[-1])
     return np.matmul(rows, b).reshape(lead + (b.shape[-1],))
