@@ -336,8 +336,9 @@ class _Loop:
         x = self.buf_x[:m].reshape(m * n, -1)
         wheel = self.buf_wheel[:m].reshape(m * n, 4)
         if self.fixed_plant:
-            mom = (matmul_rows(x[:, nd: 2 * nd], self.ep.momentum_rows.T)
-                   + matmul_rows(wheel, self.wheel_h))
+            mom = matmul_rows(x[:, nd: 2 * nd], self.ep.momentum_rows.T)
+            if wheel.any():  # (adding the zero wheel momentum changes nothing but a -0.0)
+                mom = mom + matmul_rows(wheel, self.wheel_h)
         else:
             mom = self.buf_mom[:m].reshape(m * n, 3)
         pitch = self.buf_pitch[:m].transpose(1, 0, 2).reshape(4, m * n)
