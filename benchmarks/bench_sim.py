@@ -1,12 +1,13 @@
 """Benchmark: the simulation engine and the ETS-VI closed loop, against baselines, in one process.
 
-Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick] [--only closed-loop|batch|baselines]``
 
 1. Full 2500 s ETS-VI scenario (20-DOF plant, PD on the thrusters with the five PWM rules,
    wheels' speed loop, Earth sensor / RIGA noise and quantisation, pitch filter, PACC), per
    integrator: exact (event-driven ZOH), RK-Gill 2 ms (step matrices from the tableau, cached
    powers), RK-Gill 2 ms stepwise (the tableau applied step by step), wheel mode (exact).
-2. A batch of 100 runs (seeds 0..99) in one call (exact).
+2. A batch of 100 runs (seeds 0..99) in one call (exact), PD (target 100 000 simulated s per
+   wall s) and LQG (the controller called on fixed blocks of 16 runs: batch-size invariance).
 3. Baselines on the same 40-state plant with a 4 Hz sampled PD and no actuator logic: our exact
    engine, a ``solve_ivp`` loop (one call per 0.25 s cycle), and ``control.input_output_response``
    (one call per cycle, the state carried over); with their attitude differences from ours.
