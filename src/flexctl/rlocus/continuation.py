@@ -369,6 +369,72 @@ _SEED_MIN = 24
 _SEED_STRIDE = 4
 
 
+_PROFILE_PTS = 8  # sub-intervals of the Hermite model used to place new samples
+
+
+def _split_points(
+    prov: RootProvider, st: _State, bad: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], FArr, NDArray[np.bool_]]:
+    """New samples for the violating segments ``bad``: (segment, fraction t, linear in p?).
+
+    A segment of ratio R gets ``ceil(1.05 R) - 1`` new points. Where the cubic Hermite model of
+    every root's path (from both ends' velocities) is trustworthy, the motion profile of that
+    model (largest displacement over the segment scale on ``_PROFILE_PTS`` sub-intervals) sets
+    the count (if larger) and places the points at equal shares of the predicted motion, linear
+    in the parameter; elsewhere they are equally spaced (geometric in wide segments).
+    """
+    rb = st.ratio[bad]
+    counts = np.ceil(rb * 1.05).astype(int) - 1
+    lin_seg = np.zeros(bad.size, bool)
+    cum = None
+    if st.vel is not None and bad.size:
+        g, r, vel, pm = st.g, st.r, st.vel, st.perm[bad]
+        a = r[bad]
+        b = np.take_along_axis(r[bad + 1], pm, axis=1)
+        h = (g[bad + 1] - g[bad])[:, None]
+        lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
+        with np.errstate(invalid="ignore", over="ignore"):
+            va = vel[bad] * h
+            vb = np.take_along_axis(vel[bad + 1], pm, axis=1) * h
+            good = np.all(np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
+                          & (np.abs(vb) <= lim), axis=1)
+        if np.any(good):
+            tk = np.linspace(0.0, 1.0, _PROFILE_PTS + 1)[None, :, None]
+            t2, t3 = tk * tk, tk * tk * tk
+            gi = np.flatnonzero(good)
+            a, b, va, vb = a[gi][:, None], b[gi][:, None], va[gi][:, None], vb[gi][:, None]
+            path = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tk) * va
+                    + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
+            sc = np.maximum(st.sc[bad[gi]], np.take_along_axis(st.sc[bad[gi] + 1], pm[gi], axis=1))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w = np.max(np.abs(np.diff(path, axis=1)) / sc[:, None, :], axis=2)
+            w = np.where(np.isfinite(w), w, 0.0)
+            c = np.concatenate([np.zeros((gi.size, 1)), np.cumsum(w, axis=1)], axis=1)
+            usable = c[:, -1] > 0
+            gi, c = gi[usable], c[usable]
+            lin_seg[gi] = True
+            counts[gi] = np.maximum(counts[gi], np.ceil(c[:, -1] * 1.05).astype(int) - 1)
+            cum = np.zeros((bad.size, _PROFILE_PTS + 1))
+            cum[gi] = c
+    counts = np.clip(counts, 1, 200)
+    seg_i = np.repeat(np.arange(bad.size), counts)
+    offs = np.repeat(np.cumsum(counts) - counts, counts)
+    j = np.arange(seg_i.size) - offs + 1
+    t = j / np.repeat(counts + 1, counts)
+    lin = lin_seg[seg_i]
+    if cum is not None and np.any(lin):
+        rows = seg_i[lin]
+        cr = cum[rows]
+        y = t[lin] * cr[:, -1]
+        k = np.clip(np.sum(cr[:, 1:] < y[:, None], axis=1), 0, _PROFILE_PTS - 1)
+        c0 = cr[np.arange(rows.size), k]
+        c1 = cr[np.arange(rows.size), k + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(c1 > c0, (y - c0) / (c1 - c0), 0.5)
+        t[lin] = (k + np.clip(frac, 0.0, 1.0)) / _PROFILE_PTS
+    return bad[seg_i], t, lin
+
+
 def continue_roots(
     prov: RootProvider,
     grid: FArr,
@@ -415,12 +481,7 @@ def continue_roots(
             break
         if g.size >= max_points:
             break
-        counts = np.clip(np.ceil(ratio[bad] * 1.05).astype(int) - 1, 1, 200)
-        seg = np.repeat(bad, counts)
-        offs = np.repeat(np.cumsum(counts) - counts, counts)
-        j = np.arange(seg.size) - offs + 1
-        t = j / np.repeat(counts + 1, counts)
-        lin = np.zeros(seg.size, bool)
+        seg, t, lin = _split_points(prov, st, bad)
         if cseg:
             seg = np.concatenate([seg, np.asarray(cseg, dtype=np.intp)])
             t = np.concatenate([t, np.asarray(ct)])
