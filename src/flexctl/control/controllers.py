@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +34,7 @@ from flexctl.control.record import DesignRecord
 from flexctl.control.requirements import Requirements
 from flexctl.errors import ParameterError
 from flexctl.ets6.controller import Commands, Measurements
+from flexctl.sim.rowwise import matmul_rows
 from flexctl.spacecraft import HybridModel, SpacecraftDescription
 
 __all__ = ["StateSpaceController", "DESIGNS", "design_mode", "lqg_mode", "freqshape_mode",
@@ -69,6 +70,9 @@ class StateSpaceController:
 
     controller: DiscreteController
     dtype: Any = np.float64
+    #: every run's arithmetic is its own (row-wise products; the prefilter's stacked products are
+    #: per run), so a batch row is bit-identical to the run alone and the loop needs no blocks
+    row_independent: ClassVar[bool] = True
     _mats: tuple[NDArray[Any], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -112,8 +116,8 @@ class StateSpaceController:
             x = x[:, :nc]
         err = meas.attitude_rad.astype(dt) - cmd_in
         y = np.concatenate([err, meas.rate_rad_s.astype(dt)], axis=1)
-        cmd = x @ ct + y @ dtm
-        new = x @ at + y @ bt
+        cmd = matmul_rows(x, ct) + matmul_rows(y, dtm)
+        new = matmul_rows(x, at) + matmul_rows(y, bt)
         if xr_new is not None:
             new = np.concatenate([new, xr_new], axis=1)
         torque = cmd.astype(np.float64)
