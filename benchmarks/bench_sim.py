@@ -7,7 +7,8 @@ Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick] [--only closed-loop|ba
    integrator: exact (event-driven ZOH), RK-Gill 2 ms (step matrices from the tableau, cached
    powers), RK-Gill 2 ms stepwise (the tableau applied step by step), wheel mode (exact).
 2. A batch of 100 runs (seeds 0..99) in one call (exact), PD (target 100 000 simulated s per
-   wall s) and LQG (the controller called on fixed blocks of 16 runs: batch-size invariance).
+   wall s) and LQG (its state-space controller computes every run row by row: batch-size
+   invariance without blocks).
 3. Baselines on the same 40-state plant with a 4 Hz sampled PD and no actuator logic: our exact
    engine, a ``solve_ivp`` loop (one call per 0.25 s cycle), and ``control.input_output_response``
    (one call per cycle, the state carried over); with their attitude differences from ours.
@@ -162,7 +163,9 @@ def batch_section(duration: float, n_runs: int, repeat: int) -> None:
     lqg = make_controller("lqg", setup)
     wall, cpu = _best_cpu(lambda: run_closed_loop(setup, lqg, Exact(), seeds=list(range(n_runs))),
                           1)
-    print(f"LQG (controller called on blocks of 16 runs): wall {wall:.2f} s: "
+    how = ("row-wise controller" if getattr(lqg, "row_independent", False)
+           else "controller called on blocks of 16 runs")
+    print(f"LQG ({how}): wall {wall:.2f} s: "
           f"{n_runs * duration / wall:,.0f} simulated s per wall s; CPU {cpu:.2f} s: "
           f"{n_runs * duration / cpu:,.0f} per CPU s")
 
