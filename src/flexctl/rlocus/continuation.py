@@ -482,6 +482,11 @@ def continue_roots(
         if g.size >= max_points:
             break
         seg, t, lin = _split_points(prov, st, bad)
+        budget = max_points - g.size
+        if seg.size > budget:
+            # never exceed max_points in one pass: keep the points of the worst segments
+            keep_pts = np.sort(np.argsort(-ratio[seg], kind="stable")[:budget])
+            seg, t, lin = seg[keep_pts], t[keep_pts], lin[keep_pts]
         if cseg:
             seg = np.concatenate([seg, np.asarray(cseg, dtype=np.intp)])
             t = np.concatenate([t, np.asarray(ct)])
