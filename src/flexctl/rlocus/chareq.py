@@ -156,16 +156,21 @@ class CoefficientEquation:
         return d, dd, ddd, n, dn, ddn
 
     def f_df(self, r: CArr, k: FArr) -> tuple[CArr, CArr]:
-        """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1)."""
-        c = self.den[None, :] + k * self.num_pad[None, :]
-        p = np.empty_like(r)
-        p[...] = c[:, :1]
-        dp = np.zeros_like(r)
-        for i in range(1, c.shape[1]):
+        """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1).
+
+        ``k`` may also have the shape of ``r`` (one gain per root, e.g. ``(1, E)``).
+        """
+        # coefficient index first: each Horner step adds one contiguous slice
+        c = self.den[:, None, None] + self.num_pad[:, None, None] * k[None, :, :]
+        shape = np.broadcast_shapes(r.shape, k.shape)
+        p = np.empty(shape, complex)
+        p[...] = c[0]
+        dp = np.zeros(shape, complex)
+        for i in range(1, c.shape[0]):
             dp *= r
             dp += p
             p *= r
-            p += c[:, i : i + 1]
+            p += c[i]
         return p, dp
 
     def num_at(self, s: CArr) -> CArr:

@@ -102,8 +102,8 @@ def polish_roots(
         if idx.size == 0:
             break
         cand = ra - step
-        fc, dfc = eq.f_df(cand[:, None], ka[:, None])
-        fc, dfc = fc[:, 0], dfc[:, 0]
+        fc, dfc = eq.f_df(cand[None, :], ka[None, :])  # one gain per root
+        fc, dfc = fc[0], dfc[0]
         # no improvement: at rounding level, done (the root keeps its last value)
         better = np.abs(fc) < np.abs(fa)
         flat_r[idx[better]] = cand[better]
