@@ -296,15 +296,6 @@ def _balloon_check_linear(config: Config) -> None:
     one_of("base.form", config["form"], ("full", "simplified"))
 
 
-def _damping(s: NDArray[np.complex128]) -> NDArray[np.float64]:
-    """Damping ratio -Re(s)/|s| of each pole (1 for a pole at the origin)."""
-    mag = np.abs(s)
-    out = np.ones(s.shape)
-    nz = mag > 0
-    out[nz] = -s.real[nz] / mag[nz]
-    return out
-
-
 #: A closed-loop pole with Re(s) <= MARGINAL_TOL (1 + |s|) is not counted as unstable: the
 #: drag-free model's line pendulum is an undamped mode that the loop cannot move (its pole and
 #: zero cancel), so its roots sit on the imaginary axis up to rounding.
@@ -334,17 +325,16 @@ def balloon_linear_run(seed: np.random.SeedSequence, config: Config) -> RunOutpu
         the error |thetaE/thetaS| = |den/(den + num)| is evaluated at s = j sqrt(g/l).
     """
     from flexctl.balloon import model
+    from flexctl.balloon.analysis import damping_ratios
 
     p = _balloon_params(config)
     comp = _balloon_compensator(config)
     kc = float(config["kc"])
-    if config["form"] == "full":
-        num, den = model.loop_polynomials(p, kc, comp, "full")
-    else:
-        num, den = model.loop_polynomials(p, kc, comp, "simplified")
+    form: model.Form = "full" if config["form"] == "full" else "simplified"
+    num, den = model.loop_polynomials(p, kc, comp, form)
     char = np.polyadd(den, num)
     poles = np.asarray(np.roots(char), dtype=complex)
-    zeta = _damping(poles)
+    zeta = damping_ratios(poles)
     wn = np.abs(poles)
     w_swing = 2.0 * math.pi / model.swing_periods(p).short_exact
     is_complex = np.abs(poles.imag) > 0
