@@ -216,7 +216,12 @@ def test_client_sigkilled_then_resumed(big: tuple[str, pd.DataFrame], tmp_path: 
         client.wait(10)
     finally:
         _stop(client)
-    done_at_kill = len(read_manifest(out)["chunks"])
+    # A chunk is complete iff its runs file exists; the manifest is written after that file, so a
+    # kill between the two leaves it one chunk behind (``--resume`` adopts such a file).
+    in_manifest = {int(k) for k in read_manifest(out)["chunks"]}
+    on_disk = {int(f.stem.split("-")[1]) for f in (out / "runs").glob("chunk-*.parquet")}
+    assert in_manifest <= on_disk and len(on_disk - in_manifest) <= 1
+    done_at_kill = len(on_disk)
     assert done_at_kill < BIG_RUNS // BIG_CHUNK, "the campaign finished before the kill"
     # the embedded cluster's worker processes exit with their parent
     _, alive = psutil.wait_procs(children, timeout=20)
@@ -224,7 +229,13 @@ def test_client_sigkilled_then_resumed(big: tuple[str, pd.DataFrame], tmp_path: 
         p.kill()
     assert not alive
     partial = load_runs(out)
-    assert len(partial) == done_at_kill * BIG_CHUNK
+    expected_ids = sorted(i for k in on_disk for i in range(k * BIG_CHUNK, (k + 1) * BIG_CHUNK))
+    assert partial["run_id"].tolist() == expected_ids
+    pd.testing.assert_frame_equal(
+        partial.reset_index(drop=True),
+        reference[reference["run_id"].isin(expected_ids)].reset_index(drop=True),
+        check_exact=True,
+    )
     res = subprocess.run([*cmd, "--resume"], capture_output=True, timeout=120)
     assert res.returncode == 0, res.stderr.decode()
     pd.testing.assert_frame_equal(load_runs(out), reference, check_exact=True)
