@@ -8,6 +8,8 @@ import pytest
 from flexctl.errors import ParameterError
 from flexctl.rlocus import parameter_locus, root_locus_map
 
+from .helpers import attainable_accuracy
+
 
 def test_gain_as_a_parameter_matches_the_gain_locus() -> None:
     # s^3 + 3 s^2 + 2 s + K: the parameter locus over K must reproduce root_locus_map's roots.
@@ -20,7 +22,9 @@ def test_gain_as_a_parameter_matches_the_gain_locus() -> None:
         i = int(np.argmin(np.abs(pl.params - k)))
         ref = gl.roots_at(pl.params[i])
         assert np.allclose(np.sort_complex(pl.roots[i]), np.sort_complex(ref), atol=1e-7)
-    # continuity: 2 % of the distance to the nearest other root (no features given)
+    # continuity: 2 % of the distance to the nearest other root (no features given), never
+    # below 100 times the root's attainable accuracy (the documented floor: near the double root
+    # at the breakaway, roots of residual 1e-11 are only determined to ~sqrt(1e-11))
     r = pl.roots
     n = r.shape[1]
     d = np.abs(r[:, :, None] - r[:, None, :])
@@ -28,6 +32,7 @@ def test_gain_as_a_parameter_matches_the_gain_locus() -> None:
     tol = 1e-7 * np.maximum(np.max(np.abs(r[0])), np.abs(r))
     d = np.where(d > tol[:, :, None], d, np.inf)
     ell = np.min(d, axis=2)
+    ell = np.maximum(ell, 100.0 * attainable_accuracy([1.0], [1.0, 3.0, 2.0, 0.0], r, pl.params))
     seg = np.maximum(ell[:-1], ell[1:])
     disp = np.abs(np.diff(r, axis=0))
     assert np.max(np.where(disp == 0, 0, disp / seg)) <= 0.02 + 1e-12

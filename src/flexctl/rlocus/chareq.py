@@ -65,8 +65,13 @@ class CharEquation(Protocol):
         """Relative residual of roots ``r`` (shape ``(M, n)``) at ``gains`` (shape ``(M,)``)."""
         ...
 
-    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
-        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s)."""
+    def residual_info(
+        self, r: CArr, gains: FArr, f: CArr | None = None, df: CArr | None = None
+    ) -> tuple[FArr, CArr, FArr]:
+        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s).
+
+        ``f`` and ``df``, if given, are ``chi`` and ``d chi / ds`` at ``r`` already evaluated.
+        """
         ...
 
     def dlogl(self, s: CArr) -> tuple[CArr, CArr]:
@@ -195,15 +200,19 @@ class CoefficientEquation:
     def residual(self, r: CArr, gains: FArr) -> FArr:
         return self.residual_info(r, gains)[0]
 
-    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
+    def residual_info(
+        self, r: CArr, gains: FArr, f: CArr | None = None, df: CArr | None = None
+    ) -> tuple[FArr, CArr, FArr]:
         """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s) of roots ``r``.
 
+        ``f`` and ``df``, if given, are ``chi`` and ``d chi / ds`` at ``r`` already evaluated.
         The attainable accuracy is the forward-error bound of a root implied by its backward
         error ``beta = max(residual, eps)``: ``min_j (beta S / |chi^(j)(r) / j!|)^(1/j)``,
         ``j = 1..3``, ``S = sum |c_i| |r|^i`` (j > 1 matters only near multiple roots).
         """
         k = np.asarray(gains, float)[:, None]
-        f, df = self.f_df(r, k)
+        if f is None or df is None:
+            f, df = self.f_df(r, k)
         ar = np.abs(r)
         scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
         res = np.abs(f) / np.where(scale > 0, scale, 1.0)
@@ -325,8 +334,13 @@ class FactoredEquation:
     def residual(self, r: CArr, gains: FArr) -> FArr:
         return self.residual_info(r, gains)[0]
 
-    def residual_info(self, r: CArr, gains: FArr) -> tuple[FArr, CArr, FArr]:
-        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s) of roots ``r``."""
+    def residual_info(
+        self, r: CArr, gains: FArr, f: CArr | None = None, df: CArr | None = None
+    ) -> tuple[FArr, CArr, FArr]:
+        """Relative residuals, ``d chi / ds`` and attainable accuracy (rad/s) of roots ``r``.
+
+        ``f`` and ``df``, if given, are ``chi`` and ``d chi / ds`` at ``r`` already evaluated.
+        """
         k = np.asarray(gains, float)[:, None]
         d, sd = _prod_and_sensitivity(r, self.poles)
         n, sn = _prod_and_sensitivity(r, self.zeros)
@@ -334,7 +348,8 @@ class FactoredEquation:
         sn = abs(self.k) * sn
         scale = np.abs(d) + sd + np.abs(k) * (np.abs(n) + sn)
         res = np.abs(d + k * n) / np.where(scale > 0, scale, 1.0)
-        _, df = self.f_df(r, k)
+        if df is None:
+            _, df = self.f_df(r, k)
         with np.errstate(divide="ignore", invalid="ignore"):
             acc = np.where(scale > 0, _EPS * scale / np.abs(df), 0.0)
         sus = acc > 1e-9 * np.maximum(np.abs(r), 1.0)

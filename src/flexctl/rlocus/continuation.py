@@ -372,6 +372,36 @@ _SEED_STRIDE = 4
 _PROFILE_PTS = 8  # sub-intervals of the Hermite model used to place new samples
 
 
+def _log_mean_factor(st: _State, bad: NDArray[np.intp]) -> FArr:
+    """How much more than its ratio a segment's motion measures in local-scale units.
+
+    The ratio divides a root's displacement ``d`` by the larger end scale. If the scale varies
+    linearly along the path, from ``s_a`` to ``s_b``, the motion in scale units is
+    ``d ln(s_b / s_a) / (s_b - s_a)``: exact for power-law paths (a root leaving a pole or
+    reaching a zero, ``r - p ~ K^a``, or running along an asymptote), where pieces of equal ratio
+    are geometric in the gain. Returns that measure over the ratio's (largest over the roots,
+    at least 1) for each segment in ``bad``.
+    """
+    if bad.size == 0:
+        return np.ones(0)
+    pm = st.perm[bad]
+    a = st.r[bad]
+    b = np.take_along_axis(st.r[bad + 1], pm, axis=1)
+    sa = st.sc[bad]
+    sb = np.take_along_axis(st.sc[bad + 1], pm, axis=1)
+    d = np.abs(b - a)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        q = sb / sa
+        close = np.abs(q - 1.0) < 1e-6
+        inv = np.where(close, 1.0 / np.maximum(sa, sb), np.log(q) / (sb - sa))
+        w = np.where(d > 0, d * inv, 0.0)
+        lin = np.where(d > 0, d / np.maximum(sa, sb), 0.0)
+        wm = np.max(np.where(np.isfinite(w), w, 0.0), axis=1)
+        lm = np.max(np.where(np.isfinite(lin), lin, 0.0), axis=1)
+        f = np.where(lm > 0, wm / lm, 1.0)
+    return np.asarray(np.where(np.isfinite(f), np.maximum(f, 1.0), 1.0))
+
+
 def _split_points(
     prov: RootProvider, st: _State, bad: NDArray[np.intp]
 ) -> tuple[NDArray[np.intp], FArr, NDArray[np.bool_]]:
@@ -383,7 +413,7 @@ def _split_points(
     the count (if larger) and places the points at equal shares of the predicted motion, linear
     in the parameter; elsewhere they are equally spaced (geometric in wide segments).
     """
-    rb = st.ratio[bad]
+    rb = st.ratio[bad] * _log_mean_factor(st, bad)
     counts = np.ceil(rb * 1.05).astype(int) - 1
     lin_seg = np.zeros(bad.size, bool)
     cum = None

@@ -76,11 +76,14 @@ def polish_roots(
     lim = 0.25 * (_nearest(r) if nearest is None else nearest)
     f, df = eq.f_df(r, k)
     # Each root's iteration is independent of the others (``lim`` is fixed), so after the first
-    # full evaluation only the unfinished roots are carried, as a flat list.
+    # full evaluation only the unfinished roots are carried, as a flat list. ``f`` and ``df``
+    # always hold chi and chi' at the root's current value (every accepted iterate has been
+    # evaluated), so the residuals below need no further evaluation.
     shape = r.shape
     flat_r = r.reshape(-1)
+    flat_f, flat_df = f.reshape(-1), df.reshape(-1)
     idx = np.arange(flat_r.size)
-    fa, dfa = f.reshape(-1), df.reshape(-1)
+    fa, dfa = flat_f.copy(), flat_df.copy()
     la = lim.reshape(-1)
     ka = np.broadcast_to(k, shape).reshape(-1)
     ra = flat_r.copy()
@@ -93,11 +96,10 @@ def polish_roots(
             if np.any(big):
                 step = np.where(big, step * (la / np.where(big, ast, 1.0)), step)
                 ast = np.where(big, la, ast)
-        # a step below 1e-14 |r| is final (Newton is quadratic): apply it, mark the root done
-        small = ast <= 1e-14 * np.abs(ra)
-        if np.any(small):
-            flat_r[idx[small]] = ra[small] - step[small]
-            go = ~small
+        # a step below 1e-14 |r| means the root is within that of the Newton limit (quadratic
+        # convergence): the root keeps its evaluated value and is done
+        go = ast > 1e-14 * np.abs(ra)
+        if not np.all(go):
             idx, ra, step, fa, la, ka = idx[go], ra[go], step[go], fa[go], la[go], ka[go]
         if idx.size == 0:
             break
@@ -106,15 +108,22 @@ def polish_roots(
         fc, dfc = fc[0], dfc[0]
         # no improvement: at rounding level, done (the root keeps its last value)
         better = np.abs(fc) < np.abs(fa)
-        flat_r[idx[better]] = cand[better]
-        idx, ra, fa, dfa, la, ka = (idx[better], cand[better], fc[better], dfc[better],
-                                    la[better], ka[better])
+        ib = idx[better]
+        cb, fb, dfb = cand[better], fc[better], dfc[better]
+        flat_r[ib], flat_f[ib], flat_df[ib] = cb, fb, dfb
+        idx, ra, fa, dfa, la, ka = ib, cb, fb, dfb, la[better], ka[better]
         if idx.size == 0:
             break
     r = flat_r.reshape(shape)
-    r = eq.snap(r, kk)
-    res, dchi, acc = eq.residual_info(r, kk)
-    return r, res, dchi, acc
+    rs = eq.snap(r, kk)
+    f, df = flat_f.reshape(shape), flat_df.reshape(shape)
+    moved = rs != r
+    if np.any(moved):  # structural roots set exactly: evaluate there
+        i, j = np.nonzero(moved)
+        fs, dfs = eq.f_df(rs[i, j][None, :], kk[i][None, :])
+        f[i, j], df[i, j] = fs[0], dfs[0]
+    res, dchi, acc = eq.residual_info(rs, kk, f, df)
+    return rs, res, dchi, acc
 
 
 def _velocity(eq: Eq, r: CArr, dchi: CArr) -> CArr:
