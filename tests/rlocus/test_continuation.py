@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexctl.rlocus.continuation import RootProvider, continue_roots, match
+from flexctl.rlocus.continuation import RootProvider, Solved, continue_roots, match
 
 
 def _sqrt_provider() -> RootProvider:
@@ -16,14 +16,14 @@ def _sqrt_provider() -> RootProvider:
 
     def seeds(p):  # noqa: ANN001, ANN202
         r = exact(p)
-        return r, 0.5 / r, np.zeros(r.shape)
+        return Solved(r, 0.5 / r, np.zeros(r.shape))
 
     def refine(guess, p):  # noqa: ANN001, ANN202
         r = exact(p)
         # keep the branch order of the guesses (nearest exact root)
         perm = match(guess, r)
         r = np.take_along_axis(r, perm, axis=1)
-        return r, np.ones(p.size, bool), 0.5 / r, np.zeros(r.shape)
+        return Solved(r, 0.5 / r, np.zeros(r.shape), ok=np.ones(p.size, bool))
 
     def residual(r, p):  # noqa: ANN001, ANN202
         return np.abs(r * r - np.asarray(p)[:, None]) / (np.abs(r) ** 2 + np.abs(p)[:, None])

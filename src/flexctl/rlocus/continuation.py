@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,7 @@ from scipy.optimize import linear_sum_assignment
 
 __all__ = [
     "RootProvider",
+    "Solved",
     "ContinuationResult",
     "continue_roots",
     "local_scales",
@@ -51,27 +53,51 @@ FArr = NDArray[np.float64]
 _EPS = float(np.finfo(float).eps)
 
 
+class Solved(NamedTuple):
+    """Roots of ``M`` samples as a root provider returns them.
+
+    Attributes
+    ----------
+    roots : ndarray of complex, shape (M, n)
+        The roots (rad/s for the gain locus).
+    velocity : ndarray of complex, shape (M, n), or None
+        ``dr/dp`` (None: zero-order predictor).
+    accuracy : ndarray of float, shape (M, n), or None
+        Attainable accuracy of each root (same unit as the roots).
+    residual : ndarray of float, shape (M,), or None
+        Largest relative residual of each sample (None: computed at the end with
+        :attr:`RootProvider.residual`).
+    ok : ndarray of bool, shape (M,), or None
+        From ``refine`` only: False where the caller must fall back to ``seeds``.
+    """
+
+    roots: CArr
+    velocity: CArr | None = None
+    accuracy: FArr | None = None
+    residual: FArr | None = None
+    ok: NDArray[np.bool_] | None = None
+
+
 @dataclass
 class RootProvider:
     """Callbacks the continuation needs.
 
     Attributes
     ----------
-    seeds : callable (M,) -> ((M, n) roots, (M, n) velocities or None, (M, n) accuracy or None)
-        Polished roots from scratch (eigenvalues + Newton), with ``dr/dp`` when available
-        (None: zero-order predictor) and the attainable accuracy of each root (rad/s).
-    refine : callable ((M, n) guesses, (M,) params) -> (roots, (M,) ok, velocities, accuracy)
-        Polished roots from guesses; ``ok`` False where the caller must fall back to ``seeds``.
+    seeds : callable (M,) -> Solved
+        Polished roots from scratch (eigenvalues + Newton).
+    refine : callable ((M, n) guesses, (M,) params) -> Solved
+        Polished roots from guesses, with ``ok`` set.
     residual : callable ((M, n), (M,)) -> (M, n)
-        Relative residuals.
+        Relative residuals (used for the samples whose :class:`Solved` had none).
     features : ndarray of complex
         Fixed feature points for the local scale (open-loop poles and zeros).
     scale : float
         Problem scale for the coincidence tolerance (rad/s).
     """
 
-    seeds: Callable[[FArr], tuple[CArr, CArr | None, FArr | None]]
-    refine: Callable[[CArr, FArr], tuple[CArr, NDArray[np.bool_], CArr | None, FArr | None]]
+    seeds: Callable[[FArr], Solved]
+    refine: Callable[[CArr, FArr], Solved]
     residual: Callable[[CArr, FArr], FArr]
     features: CArr
     scale: float
@@ -299,16 +325,20 @@ def _insert(
         herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
                 + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
         guess = np.where(good, herm, guess)
-    nr, ok, nvel, nacc = prov.refine(guess, ng)
+    got = prov.refine(guess, ng)
+    nr, nvel, nacc = got.roots, got.velocity, got.accuracy
+    nres = _residual_column(got.residual, ng.size)
+    ok = np.ones(ng.size, bool) if got.ok is None else got.ok
     if not np.all(ok):
         fb = np.flatnonzero(~ok)
-        seeded, svel, sacc = prov.seeds(ng[fb])
-        fpm = match(guess[fb], seeded)
-        nr[fb] = np.take_along_axis(seeded, fpm, axis=1)
-        if nvel is not None and svel is not None:
-            nvel[fb] = np.take_along_axis(svel, fpm, axis=1)
-        if nacc is not None and sacc is not None:
-            nacc[fb] = np.take_along_axis(sacc, fpm, axis=1)
+        sd = prov.seeds(ng[fb])
+        fpm = match(guess[fb], sd.roots)
+        nr[fb] = np.take_along_axis(sd.roots, fpm, axis=1)
+        if nvel is not None and sd.velocity is not None:
+            nvel[fb] = np.take_along_axis(sd.velocity, fpm, axis=1)
+        if nacc is not None and sd.accuracy is not None:
+            nacc[fb] = np.take_along_axis(sd.accuracy, fpm, axis=1)
+        nres[fb] = _residual_column(sd.residual, fb.size)
     nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale)
     nsc = _floor(nsc, nacc)
     # merge
@@ -318,6 +348,7 @@ def _insert(
     r = np.concatenate([r, nr])[order]
     sc = np.concatenate([sc, nsc])[order]
     gap = np.concatenate([gap, ngap])[order]
+    st.res = np.concatenate([st.res, nres])[order]
     if vel is not None and nvel is not None:
         vel = np.concatenate([vel, nvel])[order]
     is_new = np.concatenate([np.zeros(order.size - ng.size, bool), np.ones(ng.size, bool)])
@@ -360,6 +391,14 @@ class _State:
     vel: CArr | None
     perm: NDArray[np.intp]
     ratio: FArr
+    res: FArr  # largest relative residual per sample (NaN: not known yet)
+
+
+def _residual_column(res: FArr | None, m: int) -> FArr:
+    """Per-sample residuals of a :class:`Solved` (NaN where the provider gave none)."""
+    if res is None:
+        return np.full(m, np.nan)
+    return np.array(res, dtype=float, copy=True).reshape(m)
 
 
 #: Initial grids larger than this are seeded by eigenvalues at every ``_SEED_STRIDE``-th point
@@ -483,11 +522,13 @@ def continue_roots(
     else:
         anchor = np.ones(g_all.size, bool)
     g = g_all[anchor]
-    r, vel, acc = prov.seeds(g)
+    sd = prov.seeds(g)
+    r, vel, acc = sd.roots, sd.velocity, sd.accuracy
     converged = False
     sc, gap = _scales_and_gap(r, prov.features, prov.scale)
     sc = _floor(sc, acc)
-    st = _State(g, r, sc, gap, vel, np.zeros((0, r.shape[1]), dtype=np.intp), np.zeros(0))
+    st = _State(g, r, sc, gap, vel, np.zeros((0, r.shape[1]), dtype=np.intp), np.zeros(0),
+                _residual_column(sd.residual, g.size))
     perm, ratio = _segment_data(prov, st, np.arange(g.size - 1))
     st.perm, st.ratio = perm, ratio / max_rel_step
     if not np.all(anchor):
@@ -541,7 +582,10 @@ def continue_roots(
     for k in range(g.size - 1):
         cur = perm[k][cur]
         ordered[k + 1] = r[k + 1][cur]
-    res = np.max(prov.residual(ordered, g), axis=1) if n else np.zeros(g.size)
+    res = st.res.copy()
+    todo = np.flatnonzero(np.isnan(res))
+    if todo.size:
+        res[todo] = np.max(prov.residual(ordered[todo], g[todo]), axis=1) if n else 0.0
     return ContinuationResult(
         params=g,
         roots=ordered,

@@ -35,7 +35,7 @@ from flexctl.errors import ParameterError
 from flexctl.lti.convert import SisoSystem, as_siso
 from flexctl.rlocus import special
 from flexctl.rlocus.chareq import CoefficientEquation, FactoredEquation, char_equation
-from flexctl.rlocus.continuation import RootProvider, continue_roots, sqdist
+from flexctl.rlocus.continuation import RootProvider, Solved, continue_roots, sqdist
 from flexctl.rlocus.data import Asymptotes, Crossing, RootLocusData, SpecialPoint
 
 __all__ = ["root_locus_map", "polish_roots", "gain_scale"]
@@ -186,22 +186,25 @@ def _cluster_guesses(eq: Eq) -> Any:
 def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
     local = _cluster_guesses(eq)
 
-    def seeds(g: FArr) -> tuple[CArr, CArr, FArr]:
+    def seeds(g: FArr) -> Solved:
         g = np.asarray(g, float)
         out = np.empty((g.size, eq.n), complex)
         dchi = np.empty((g.size, eq.n), complex)
         acc = np.zeros((g.size, eq.n))
+        res = np.zeros((g.size, eq.n))
         zero = g == 0.0
         if np.any(~zero):
             raw = eq.seed_roots(g[~zero])
             if local is not None:
                 raw = local(raw, g[~zero])
-            out[~zero], _, dchi[~zero], acc[~zero] = polish_roots(eq, raw, g[~zero], iters=30)
+            out[~zero], res[~zero], dchi[~zero], acc[~zero] = polish_roots(
+                eq, raw, g[~zero], iters=30
+            )
         if np.any(zero):
             # K = 0: the open-loop poles themselves (exact data, or polished and merged roots)
             out[zero] = eq.poles[None, :]
-            dchi[zero] = eq.f_df(out[zero], np.zeros((int(np.sum(zero)), 1)))[1]
-        return out, _velocity(eq, out, dchi), acc
+            res[zero], dchi[zero], _ = eq.residual_info(out[zero], g[zero])
+        return Solved(out, _velocity(eq, out, dchi), acc, np.max(res, axis=1, initial=0.0))
 
     return seeds
 
@@ -209,7 +212,7 @@ def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
 def _refine(eq: Eq) -> Any:
     local = _cluster_guesses(eq)
 
-    def refine(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr, FArr]:
+    def refine(guess: CArr, g: FArr) -> Solved:
         if local is not None:
             guess = local(guess, g)
         near = _nearest(guess)
@@ -226,7 +229,7 @@ def _refine(eq: Eq) -> Any:
             iu = np.triu_indices(n, 1)
             collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
             ok[sus] &= ~collapse
-        return r, ok, _velocity(eq, r, dchi), acc
+        return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0), ok)
 
     return refine
 
@@ -468,7 +471,7 @@ def root_locus_map(
             k_end = limit * (1.0 - 1e-3)
         else:
             for _ in range(25):  # at most 4^25 ~ 1e15 times the first estimate
-                if _at_end(work, asy, seeds_fn(np.array([k_end]))[0][0], tol):
+                if _at_end(work, asy, seeds_fn(np.array([k_end])).roots[0], tol):
                     break
                 k_end *= 4.0
         if spec_gains:
@@ -492,25 +495,32 @@ def root_locus_map(
 
     nf = fixed.size
 
-    def with_fixed(r: CArr, v: CArr, a: FArr) -> tuple[CArr, CArr, FArr]:
+    def finish(sol: Solved, g: FArr) -> Solved:
+        """Snap the special points; append the structural roots. A sample whose roots were
+        moved, or any sample of a loop with structural roots (whose residual is measured on the
+        full loop), gets its residual at the end (NaN / None)."""
+        r, v, a = sol.roots, sol.velocity, sol.accuracy
+        rs = snap(r, g)
+        res = sol.residual
+        if res is not None:
+            res = np.where(np.any(rs != r, axis=1), np.nan, res)
         if nf == 0:
-            return r, v, a
+            return Solved(rs, v, a, res, sol.ok)
         m = r.shape[0]
-        return (
-            np.concatenate([r, np.broadcast_to(fixed, (m, nf))], axis=1),
+        assert v is not None and a is not None
+        return Solved(
+            np.concatenate([rs, np.broadcast_to(fixed, (m, nf))], axis=1),
             np.concatenate([v, np.zeros((m, nf), complex)], axis=1),
             np.concatenate([a, np.zeros((m, nf))], axis=1),
+            None,
+            sol.ok,
         )
 
-    def seeds_snapped(g: FArr) -> tuple[CArr, CArr, FArr]:
-        r, v, a = seeds_fn(g)
-        return with_fixed(snap(r, g), v, a)
+    def seeds_snapped(g: FArr) -> Solved:
+        return finish(seeds_fn(g), g)
 
-    def refine_snapped(guess: CArr, g: FArr) -> tuple[CArr, NDArray[np.bool_], CArr, FArr]:
-        sub = guess[:, : guess.shape[1] - nf]
-        r, ok, v, a = refine_fn(sub, g)
-        rr, vv, aa = with_fixed(snap(r, g), v, a)
-        return rr, ok, vv, aa
+    def refine_snapped(guess: CArr, g: FArr) -> Solved:
+        return finish(refine_fn(guess[:, : guess.shape[1] - nf], g), g)
 
     eq_full = eq if nf == 0 else char_equation(full)
 
@@ -529,7 +539,7 @@ def root_locus_map(
 
     def roots_at(k: float) -> CArr:
         kk = k * sign
-        return np.asarray(seeds_snapped(np.array([kk]))[0][0])
+        return np.asarray(seeds_snapped(np.array([kk])).roots[0])
 
     return RootLocusData(
         gains=np.where(res.params == 0.0, 0.0, sign * res.params),

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from flexctl._validate import finite, one_of, positive
 from flexctl.errors import ParameterError
 from flexctl.rlocus.chareq import _taylor
-from flexctl.rlocus.continuation import RootProvider, continue_roots, match
+from flexctl.rlocus.continuation import RootProvider, Solved, continue_roots, match
 from flexctl.rlocus.data import ParameterLocusData
 
 __all__ = ["parameter_locus"]
@@ -193,7 +193,7 @@ def parameter_locus(
 
     if form == "polynomial":
 
-        def seeds(ps: FArr) -> tuple[CArr, None, FArr | None]:
+        def seeds(ps: FArr) -> Solved:
             c = values(ps)
             c = c / c[:, :1]
             n = c.shape[1] - 1
@@ -204,9 +204,9 @@ def parameter_locus(
                 comp[:, i + 1, i] = 1.0
             r = np.asarray(np.linalg.eigvals(comp), complex)
             r = _poly_polish(c, r)[0]
-            return r, None, _poly_accuracy(c, r)
+            return Solved(r, None, _poly_accuracy(c, r))
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None, FArr | None]:
+        def refine(guess: CArr, ps: FArr) -> Solved:
             c = values(ps)
             c = c / c[:, :1]
             r, res = _poly_polish(c, guess)
@@ -217,7 +217,7 @@ def parameter_locus(
                 dr = np.abs(r[:, iu[0]] - r[:, iu[1]])
                 dg = np.abs(guess[:, iu[0]] - guess[:, iu[1]])
                 ok &= ~np.any(dr < 1e-3 * dg, axis=1)
-            return r, ok, None, _poly_accuracy(c, r)
+            return Solved(r, None, _poly_accuracy(c, r), ok=ok)
 
         def residual(r: CArr, ps: FArr) -> FArr:
             c = values(ps)
@@ -225,13 +225,13 @@ def parameter_locus(
 
     else:
 
-        def seeds(ps: FArr) -> tuple[CArr, None, FArr | None]:
-            return np.asarray(np.linalg.eigvals(values(ps)), complex), None, None
+        def seeds(ps: FArr) -> Solved:
+            return Solved(np.asarray(np.linalg.eigvals(values(ps)), complex))
 
-        def refine(guess: CArr, ps: FArr) -> tuple[CArr, NDArray[np.bool_], None, FArr | None]:
-            r, _, _ = seeds(ps)
+        def refine(guess: CArr, ps: FArr) -> Solved:
+            r = seeds(ps).roots
             perm = match(guess, r)
-            return np.take_along_axis(r, perm, axis=1), np.ones(ps.size, bool), None, None
+            return Solved(np.take_along_axis(r, perm, axis=1), ok=np.ones(ps.size, bool))
 
         def residual(r: CArr, ps: FArr) -> FArr:
             # normwise backward error of the eigenpairs: ||A v - r v|| / (||A||_2 ||v||)
