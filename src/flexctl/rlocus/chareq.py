@@ -136,13 +136,6 @@ def _taylor(c: FArr, x: CArr, order: int) -> list[CArr]:
     return out
 
 
-def _abs_eval(c: FArr, x: FArr) -> FArr:
-    out = np.zeros_like(x)
-    for a in np.abs(c):
-        out = out * x + a
-    return out
-
-
 class CoefficientEquation:
     """``D + K N`` from polynomial coefficients (highest power first, ``den[0] = 1``)."""
 
@@ -214,7 +207,12 @@ class CoefficientEquation:
         if f is None or df is None:
             f, df = self.f_df(r, k)
         ar = np.abs(r)
-        scale = _abs_eval(self.den, ar) + np.abs(k) * _abs_eval(self.num_pad, ar)
+        # sum |d_i| |r|^i + |K| sum |n_i| |r|^i in one Horner pass (per-row coefficients)
+        ad, an, kk = np.abs(self.den), np.abs(self.num_pad), np.abs(k)
+        scale = np.zeros_like(ar)
+        for i in range(ad.size):
+            scale *= ar
+            scale += ad[i] + kk * an[i]
         res = np.abs(f) / np.where(scale > 0, scale, 1.0)
         beta = np.maximum(res, _EPS)  # backward error achieved (at least rounding)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -174,6 +174,10 @@ def imaginary_axis_crossings(sys: SisoSystem, eq: Eq) -> tuple[Crossing, ...]:
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.where(valid, (-d / np.where(valid, n, 1.0)).real, 0.0)
     last = np.full(w.size, np.inf)
+    # a seed that has not halved its best step in 6 iterations is not converging (not even
+    # linearly, as at a tangential crossing): it is dropped (it fails the residual test below)
+    best = np.full(w.size, np.inf)
+    since = np.zeros(w.size, int)
     act = np.flatnonzero(valid)
     for _ in range(40):
         if act.size == 0:
@@ -196,7 +200,10 @@ def imaginary_axis_crossings(sys: SisoSystem, eq: Eq) -> tuple[Crossing, ...]:
         w[act[move]] = wa[move] + dw[move]
         k[act[move]] = ka[move] + dk[move]
         last[act[move]] = size[move]
-        act = act[move & ~(size <= 1e-16)]
+        gained = size <= 0.5 * best[act]
+        best[act] = np.where(gained, size, best[act])
+        since[act] = np.where(gained, 0, since[act] + 1)
+        act = act[move & ~(size <= 1e-16) & (since[act] < 6)]
     d, _, _, n, _, _ = eq.derivs(1j * w)
     found: list[Crossing] = []
     for i in np.flatnonzero(valid):
