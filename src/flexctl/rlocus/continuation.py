@@ -576,12 +576,16 @@ def continue_roots(
     g, r, perm, ratio = st.g, st.r, st.perm, st.ratio
     # compose the matchings into continuous branches
     n = r.shape[1]
+    # (most segments keep the branch order: between two reorderings, one gather per block)
     ordered = np.empty_like(r)
     cur = np.arange(n)
-    ordered[0] = r[0]
-    for k in range(g.size - 1):
-        cur = perm[k][cur]
-        ordered[k + 1] = r[k + 1][cur]
+    moves = np.flatnonzero(np.any(perm != np.arange(n)[None, :], axis=1)) if n else []
+    start = 0
+    for k in [*np.asarray(moves).tolist(), g.size - 1]:
+        ordered[start : k + 1] = r[start : k + 1][:, cur]
+        if k < g.size - 1:
+            cur = perm[k][cur]
+        start = k + 1
     res = st.res.copy()
     todo = np.flatnonzero(np.isnan(res))
     if todo.size:

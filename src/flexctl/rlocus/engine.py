@@ -471,7 +471,8 @@ def root_locus_map(
             k_end = limit * (1.0 - 1e-3)
         else:
             for _ in range(25):  # at most 4^25 ~ 1e15 times the first estimate
-                if _at_end(work, asy, seeds_fn(np.array([k_end])).roots[0], tol):
+                # (eigenvalue estimates suffice for a 1 % test)
+                if _at_end(work, asy, eq.seed_roots(np.array([k_end]))[0], tol):
                     break
                 k_end *= 4.0
         if spec_gains:
