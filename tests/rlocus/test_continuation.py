@@ -18,7 +18,7 @@ def _sqrt_provider() -> RootProvider:
         r = exact(p)
         return Solved(r, 0.5 / r, np.zeros(r.shape))
 
-    def refine(guess, p):  # noqa: ANN001, ANN202
+    def refine(guess, p, spacing):  # noqa: ANN001, ANN202
         r = exact(p)
         # keep the branch order of the guesses (nearest exact root)
         perm = match(guess, r)

@@ -210,9 +210,9 @@ class CoefficientEquation:
         # sum |d_i| |r|^i + |K| sum |n_i| |r|^i in one Horner pass (per-row coefficients)
         ad, an, kk = np.abs(self.den), np.abs(self.num_pad), np.abs(k)
         scale = np.zeros_like(ar)
-        for i in range(ad.size):
+        for a_d, a_n in zip(ad, an, strict=True):
             scale *= ar
-            scale += ad[i] + kk * an[i]
+            scale += a_d + kk * a_n
         res = np.abs(f) / np.where(scale > 0, scale, 1.0)
         beta = np.maximum(res, _EPS)  # backward error achieved (at least rounding)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -69,6 +69,9 @@ class Solved(NamedTuple):
         :attr:`RootProvider.residual`).
     ok : ndarray of bool, shape (M,), or None
         From ``refine`` only: False where the caller must fall back to ``seeds``.
+    gap : ndarray of float, shape (M, n), or None
+        Distance from each root to the nearest other root of its sample, if the provider
+        computed it (the continuation then does not recompute it).
     """
 
     roots: CArr
@@ -76,6 +79,7 @@ class Solved(NamedTuple):
     accuracy: FArr | None = None
     residual: FArr | None = None
     ok: NDArray[np.bool_] | None = None
+    gap: FArr | None = None
 
 
 @dataclass
@@ -86,8 +90,10 @@ class RootProvider:
     ----------
     seeds : callable (M,) -> Solved
         Polished roots from scratch (eigenvalues + Newton).
-    refine : callable ((M, n) guesses, (M,) params) -> Solved
-        Polished roots from guesses, with ``ok`` set.
+    refine : callable ((M, n) guesses, (M,) params, (M, n) spacing) -> Solved
+        Polished roots from guesses, with ``ok`` set. ``spacing`` estimates each guess's
+        distance to the nearest other root (the smaller of the two end samples' values along
+        the matching), e.g. for Newton step limits.
     residual : callable ((M, n), (M,)) -> (M, n)
         Relative residuals (used for the samples whose :class:`Solved` had none).
     features : ndarray of complex
@@ -97,7 +103,7 @@ class RootProvider:
     """
 
     seeds: Callable[[FArr], Solved]
-    refine: Callable[[CArr, FArr], Solved]
+    refine: Callable[[CArr, FArr, FArr], Solved]
     residual: Callable[[CArr, FArr], FArr]
     features: CArr
     scale: float
@@ -119,26 +125,42 @@ def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
     return _scales_and_gap(r, features, scale)[0]
 
 
-def _scales_and_gap(r: CArr, features: CArr, scale: float) -> tuple[FArr, FArr]:
+def _scales_and_gap(
+    r: CArr, features: CArr, scale: float, gap: FArr | None = None
+) -> tuple[FArr, FArr]:
     """Local scales and the (unmasked) distance of each root to its nearest other root.
 
-    The second is the matching certificate's separation (see :func:`_segment_data`).
+    The second is the matching certificate's separation (see :func:`_segment_data`). ``gap``,
+    if given, is that distance already computed (rows holding NaN are computed here).
     """
     m, n = r.shape
     if m > _BLOCK:
-        parts = [_scales_and_gap(r[i : i + _BLOCK], features, scale) for i in range(0, m, _BLOCK)]
+        parts = [
+            _scales_and_gap(
+                r[i : i + _BLOCK], features, scale, None if gap is None else gap[i : i + _BLOCK]
+            )
+            for i in range(0, m, _BLOCK)
+        ]
         return (np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]))
     tol = 1e-7 * np.maximum(scale, np.abs(r))
     tol2 = np.where(tol > 0, tol * tol, 1e-300)
-    d2 = sqdist(r, r)
-    if n > 1:
-        d2[:, np.arange(n), np.arange(n)] = np.inf
-    best = d2.min(axis=1)
+    if gap is None or n < 2:
+        rows = np.arange(m)
+        best = np.empty((m, n))
+    else:
+        best = np.square(gap)
+        rows = np.flatnonzero(np.any(np.isnan(best), axis=1))
+    if rows.size:
+        d2 = sqdist(r[rows], r[rows])
+        if n > 1:
+            d2[:, np.arange(n), np.arange(n)] = np.inf
+        best[rows] = d2.min(axis=1)
     gap = np.sqrt(best)
     # coincident points (closer than tol, rare) are ignored: redo those rows with the mask
     redo = np.flatnonzero(np.any(best <= tol2, axis=1))
     if redo.size:
-        sub = d2[redo]
+        sub = sqdist(r[redo], r[redo])
+        sub[:, np.arange(n), np.arange(n)] = np.inf
         np.putmask(sub, sub <= tol2[redo][:, None, :], np.inf)
         best[redo] = sub.min(axis=1)
     if features.size:
@@ -325,8 +347,10 @@ def _insert(
         herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
                 + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
         guess = np.where(good, herm, guess)
-    got = prov.refine(guess, ng)
+    spacing = np.minimum(gap[seg], np.take_along_axis(gap[seg + 1], pm, axis=1))
+    got = prov.refine(guess, ng, spacing)
     nr, nvel, nacc = got.roots, got.velocity, got.accuracy
+    ngap_known = None if got.gap is None else np.array(got.gap, dtype=float, copy=True)
     nres = _residual_column(got.residual, ng.size)
     ok = np.ones(ng.size, bool) if got.ok is None else got.ok
     if not np.all(ok):
@@ -339,7 +363,9 @@ def _insert(
         if nacc is not None and sd.accuracy is not None:
             nacc[fb] = np.take_along_axis(sd.accuracy, fpm, axis=1)
         nres[fb] = _residual_column(sd.residual, fb.size)
-    nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale)
+        if ngap_known is not None:
+            ngap_known[fb] = np.nan
+    nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale, ngap_known)
     nsc = _floor(nsc, nacc)
     # merge
     allg = np.concatenate([g, ng])
@@ -405,7 +431,7 @@ def _residual_column(res: FArr | None, m: int) -> FArr:
 #: only; the other points are inserted by continuation (Newton from Hermite guesses, with the
 #: eigenvalue fallback), which is several times cheaper per sample than an eigenvalue solve.
 _SEED_MIN = 24
-_SEED_STRIDE = 4
+_SEED_STRIDE = 8
 
 
 _PROFILE_PTS = 8  # sub-intervals of the Hermite model used to place new samples
@@ -579,9 +605,11 @@ def continue_roots(
     # (most segments keep the branch order: between two reorderings, one gather per block)
     ordered = np.empty_like(r)
     cur = np.arange(n)
-    moves = np.flatnonzero(np.any(perm != np.arange(n)[None, :], axis=1)) if n else []
+    moves: list[int] = (
+        np.flatnonzero(np.any(perm != np.arange(n)[None, :], axis=1)).tolist() if n else []
+    )
     start = 0
-    for k in [*np.asarray(moves).tolist(), g.size - 1]:
+    for k in [*moves, g.size - 1]:
         ordered[start : k + 1] = r[start : k + 1][:, cur]
         if k < g.size - 1:
             cur = perm[k][cur]

@@ -212,16 +212,21 @@ def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
 def _refine(eq: Eq) -> Any:
     local = _cluster_guesses(eq)
 
-    def refine(guess: CArr, g: FArr) -> Solved:
+    def refine(guess: CArr, g: FArr, spacing: FArr) -> Solved:
         if local is not None:
             guess = local(guess, g)
-        near = _nearest(guess)
-        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=near)
+        # Newton steps limited by the continuation's spacing estimate (a quarter of it)
+        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=spacing)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
-        # Two roots can only have collapsed onto one if one of them moved by >= 0.45 of the
-        # distance to its nearest neighbour; check the pairs only in those rows.
-        sus = np.flatnonzero(np.any(np.abs(r - guess) > 0.45 * near, axis=1))
+        gap = _nearest(r)
+        # Two roots i, j have collapsed onto one if |r_i - r_j| < 1e-3 |g_i - g_j| (g: guesses).
+        # Then gap_i <= |r_i - r_j| < 1.002e-3 (m_i + m_j), m = |r - g|: only rows where some
+        # root is that close to another need the pairwise check.
+        with np.errstate(invalid="ignore", over="ignore"):
+            mv = np.abs(r - guess)
+            lim = 1.002e-3 * (mv + np.max(mv, axis=1, keepdims=True))
+            sus = np.flatnonzero(np.any(~(gap > lim), axis=1))  # NaN counts as suspect
         if n > 1 and sus.size:
             rs, gs = r[sus], guess[sus]
             dr = np.abs(rs[:, :, None] - rs[:, None, :])
@@ -229,7 +234,7 @@ def _refine(eq: Eq) -> Any:
             iu = np.triu_indices(n, 1)
             collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
             ok[sus] &= ~collapse
-        return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0), ok)
+        return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0), ok, gap)
 
     return refine
 
@@ -499,14 +504,17 @@ def root_locus_map(
     def finish(sol: Solved, g: FArr) -> Solved:
         """Snap the special points; append the structural roots. A sample whose roots were
         moved, or any sample of a loop with structural roots (whose residual is measured on the
-        full loop), gets its residual at the end (NaN / None)."""
+        full loop), gets its residual at the end and its root spacing recomputed (NaN / None)."""
         r, v, a = sol.roots, sol.velocity, sol.accuracy
         rs = snap(r, g)
-        res = sol.residual
+        res, gap = sol.residual, sol.gap
+        moved = np.any(rs != r, axis=1)
         if res is not None:
-            res = np.where(np.any(rs != r, axis=1), np.nan, res)
+            res = np.where(moved, np.nan, res)
         if nf == 0:
-            return Solved(rs, v, a, res, sol.ok)
+            if gap is not None:
+                gap = np.where(moved[:, None], np.nan, gap)
+            return Solved(rs, v, a, res, sol.ok, gap)
         m = r.shape[0]
         assert v is not None and a is not None
         return Solved(
@@ -520,8 +528,9 @@ def root_locus_map(
     def seeds_snapped(g: FArr) -> Solved:
         return finish(seeds_fn(g), g)
 
-    def refine_snapped(guess: CArr, g: FArr) -> Solved:
-        return finish(refine_fn(guess[:, : guess.shape[1] - nf], g), g)
+    def refine_snapped(guess: CArr, g: FArr, spacing: FArr) -> Solved:
+        m = guess.shape[1] - nf
+        return finish(refine_fn(guess[:, :m], g, spacing[:, :m]), g)
 
     eq_full = eq if nf == 0 else char_equation(full)
 

@@ -206,7 +206,7 @@ def parameter_locus(
             r = _poly_polish(c, r)[0]
             return Solved(r, None, _poly_accuracy(c, r))
 
-        def refine(guess: CArr, ps: FArr) -> Solved:
+        def refine(guess: CArr, ps: FArr, spacing: FArr) -> Solved:
             c = values(ps)
             c = c / c[:, :1]
             r, res = _poly_polish(c, guess)
@@ -228,7 +228,7 @@ def parameter_locus(
         def seeds(ps: FArr) -> Solved:
             return Solved(np.asarray(np.linalg.eigvals(values(ps)), complex))
 
-        def refine(guess: CArr, ps: FArr) -> Solved:
+        def refine(guess: CArr, ps: FArr, spacing: FArr) -> Solved:
             r = seeds(ps).roots
             perm = match(guess, r)
             return Solved(np.take_along_axis(r, perm, axis=1), ok=np.ones(ps.size, bool))
