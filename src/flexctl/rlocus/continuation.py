@@ -91,9 +91,9 @@ class RootProvider:
     seeds : callable (M,) -> Solved
         Polished roots from scratch (eigenvalues + Newton).
     refine : callable ((M, n) guesses, (M,) params, (M, n) spacing) -> Solved
-        Polished roots from guesses, with ``ok`` set. ``spacing`` estimates each guess's
-        distance to the nearest other root (the smaller of the two end samples' values along
-        the matching), e.g. for Newton step limits.
+        Polished roots from guesses, with ``ok`` set. ``spacing`` is a lower bound of each
+        guess's distance to the nearest other guess of its row where positive (unknown where
+        <= 0), e.g. for Newton step limits.
     residual : callable ((M, n), (M,)) -> (M, n)
         Relative residuals (used for the samples whose :class:`Solved` had none).
     features : ndarray of complex
@@ -347,7 +347,14 @@ def _insert(
         herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
                 + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
         guess = np.where(good, herm, guess)
-    spacing = np.minimum(gap[seg], np.take_along_axis(gap[seg + 1], pm, axis=1))
+    # lower bound of each guess's distance to the nearest other guess, from either end by the
+    # triangle inequality: |g_i - g_j| >= gap_i - |g_i - a_i| - |g_j - a_j| (<= 0: unknown)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ma = np.abs(guess - a)
+        mb = np.abs(guess - b)
+        lo_a = gap[seg] - ma - np.max(ma, axis=1, keepdims=True)
+        lo_b = np.take_along_axis(gap[seg + 1], pm, axis=1) - mb - np.max(mb, axis=1, keepdims=True)
+        spacing = np.maximum(np.nan_to_num(lo_a, nan=0.0), np.nan_to_num(lo_b, nan=0.0))
     got = prov.refine(guess, ng, spacing)
     nr, nvel, nacc = got.roots, got.velocity, got.accuracy
     ngap_known = None if got.gap is None else np.array(got.gap, dtype=float, copy=True)

@@ -215,8 +215,13 @@ def _refine(eq: Eq) -> Any:
     def refine(guess: CArr, g: FArr, spacing: FArr) -> Solved:
         if local is not None:
             guess = local(guess, g)
-        # Newton steps limited by the continuation's spacing estimate (a quarter of it)
-        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=spacing)
+        # Newton steps are limited to a quarter of the distance to the nearest other guess:
+        # the continuation's lower bound where it has one, computed where it has not
+        near = np.array(spacing, dtype=float, copy=True)
+        rows = np.flatnonzero(np.any(~(near > 0), axis=1))
+        if rows.size:
+            near[rows] = _nearest(guess[rows])
+        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=near)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
         gap = _nearest(r)
