@@ -11,7 +11,7 @@ import pytest
 from flexctl.errors import ParameterError
 from flexctl.rlocus import root_locus_map
 
-from .helpers import coeff_residual, max_step_over_scale
+from .helpers import coeff_residual, max_step_over_scale, same_multiset
 
 CUBIC = ([1.0], [1.0, 3.0, 2.0, 0.0])  # 1 / (s (s + 1) (s + 2))
 QUARTIC = ([1.0], list(np.poly([0.0, -4.0, -2 + 4j, -2 - 4j]).real))  # s(s+4)(s^2+4s+20)
@@ -243,3 +243,46 @@ def test_biproper_loop_with_gain_limit() -> None:
 def test_bad_input(bad: object, match: str) -> None:
     with pytest.raises(ParameterError, match=match):
         root_locus_map(bad)
+
+
+def test_bad_symmetric_flag() -> None:
+    with pytest.raises(ParameterError, match="symmetric: must be True, False or None"):
+        root_locus_map(([1.0], [1.0, 2.0, 5.0]), symmetric="yes")  # type: ignore[arg-type]
+
+
+def _flexible_20th() -> control.TransferFunction:
+    """Rigid body plus nine modes (0.1-3 Hz, zeta = 0.005, alternating signs), PD: order 20."""
+    s = control.tf("s")
+    g = 1 / (2000.0 * s**2)
+    for i, f in enumerate(np.geomspace(0.1, 3.0, 9)):
+        w = 2 * math.pi * f
+        g = g + (0.2 / (i + 1)) * (-1) ** i / (2000.0 * (s**2 + 2 * 0.005 * w * s + w**2))
+    loop = (s + 0.05) * g
+    num = np.trim_zeros(np.asarray(loop.num[0][0], float), "f")
+    den = np.trim_zeros(np.asarray(loop.den[0][0], float), "f")
+    return control.tf(num / den[0], den / den[0])
+
+
+def test_symmetric_and_full_continuations_agree_at_order_20() -> None:
+    # Order 20: the conjugate-symmetric continuation is the default; the full one is forced.
+    loop = _flexible_20th()
+    num = np.asarray(loop.num[0][0], float)
+    den = np.asarray(loop.den[0][0], float)
+    full = root_locus_map(loop, symmetric=False)
+    half = root_locus_map(loop)
+    rng = np.random.default_rng(7)
+    for d in (full, half):
+        assert d.roots.shape[1] == 20
+        assert coeff_residual(num, den, d.roots, d.gains).max() <= 1e-9
+        assert max_step_over_scale(d, num, den) <= 0.021
+        # each sample's roots against numpy's polynomial roots at that gain (independent)
+        for i in rng.choice(d.gains.size, 40, replace=False):
+            ref = np.roots(np.polyadd(den, d.gains[i] * num))
+            scale = max(1.0, float(np.max(np.abs(ref))))
+            assert same_multiset(d.roots[i], ref, 1e-6 * scale)
+    # exact conjugate symmetry of every stored sample of the symmetric run
+    assert np.all(np.sort_complex(half.roots) == np.sort_complex(np.conj(half.roots)))
+    # the same special points, the same end gain, about the same number of samples
+    assert half.crossings == full.crossings
+    assert half.gains[-1] == full.gains[-1]
+    assert abs(half.gains.size - full.gains.size) <= 0.1 * full.gains.size

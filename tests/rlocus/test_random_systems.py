@@ -45,12 +45,17 @@ def _separated(sysd: tuple[list[complex], list[complex], float]) -> bool:
     return bool(pts.size < 2 or np.min(d) > 1e-3)
 
 
-def _check(sysd: tuple[list[complex], list[complex], float], negative: bool, form: str) -> None:
+def _check(
+    sysd: tuple[list[complex], list[complex], float],
+    negative: bool,
+    form: str,
+    symmetric: bool | None = None,
+) -> None:
     zeros, poles, gain = sysd
     num = gain * np.real(np.poly(zeros)) if zeros else np.array([gain])
     den = np.real(np.poly(poles))
     sysin = (zeros, poles, gain) if form == "zpk" else (num, den)
-    d = root_locus_map(sysin, negative=negative)
+    d = root_locus_map(sysin, negative=negative, symmetric=symmetric)
     n = len(poles)
     # branch count and start: one branch per pole, starting at the poles
     assert d.roots.shape[1] == n
@@ -99,3 +104,25 @@ def test_random_loops_many(
     sysd: tuple[list[complex], list[complex], float], negative: bool, form: str
 ) -> None:
     _check(sysd, negative, form if _separated(sysd) else "zpk")
+
+
+# The conjugate-symmetric continuation (each pair stored once, intervals between real breakaway
+# gains) is on by default only from order 16; here it is forced on the random loops, with the
+# same independent checks.
+@settings(max_examples=30, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(sysd=zpk_systems(), negative=st.booleans(), form=_FORMS)
+def test_random_loops_symmetric(
+    sysd: tuple[list[complex], list[complex], float], negative: bool, form: str
+) -> None:
+    _check(sysd, negative, form if _separated(sysd) else "zpk", symmetric=True)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(sysd=zpk_systems(), negative=st.booleans(), form=_FORMS)
+def test_random_loops_symmetric_many(
+    sysd: tuple[list[complex], list[complex], float], negative: bool, form: str
+) -> None:
+    _check(sysd, negative, form if _separated(sysd) else "zpk", symmetric=True)

@@ -100,6 +100,11 @@ class RootProvider:
         Fixed feature points for the local scale (open-loop poles and zeros).
     scale : float
         Problem scale for the coincidence tolerance (rad/s).
+    mirror : ndarray of bool, shape (n,), or None
+        Conjugate-symmetric problems stored by half: columns whose conjugate is also a root of
+        every sample but is not stored (``Im >= 0`` there). The distance to that conjugate
+        (``2 |Im r|``) counts in the local scale and the spacing, and the roots of mirrored and
+        of other columns are matched among themselves.
     """
 
     seeds: Callable[[FArr], Solved]
@@ -107,6 +112,7 @@ class RootProvider:
     residual: Callable[[CArr, FArr], FArr]
     features: CArr
     scale: float
+    mirror: NDArray[np.bool_] | None = None
 
 
 @dataclass
@@ -120,30 +126,44 @@ class ContinuationResult:
     converged: bool
 
 
-def local_scales(r: CArr, features: CArr, scale: float) -> FArr:
+def local_scales(
+    r: CArr, features: CArr, scale: float, mirror: NDArray[np.bool_] | None = None
+) -> FArr:
     """Local scale of each root in each row of ``r`` (M, n): see the module docstring."""
-    return _scales_and_gap(r, features, scale)[0]
+    return _scales_and_gap(r, features, scale, None, mirror)[0]
 
 
 def _scales_and_gap(
-    r: CArr, features: CArr, scale: float, gap: FArr | None = None
+    r: CArr,
+    features: CArr,
+    scale: float,
+    gap: FArr | None = None,
+    mirror: NDArray[np.bool_] | None = None,
 ) -> tuple[FArr, FArr]:
     """Local scales and the (unmasked) distance of each root to its nearest other root.
 
     The second is the matching certificate's separation (see :func:`_segment_data`). ``gap``,
-    if given, is that distance already computed (rows holding NaN are computed here).
+    if given, is that distance already computed (rows holding NaN are computed here); both
+    include the distance to the unstored conjugate of ``mirror`` columns.
     """
     m, n = r.shape
     if m > _BLOCK:
         parts = [
             _scales_and_gap(
-                r[i : i + _BLOCK], features, scale, None if gap is None else gap[i : i + _BLOCK]
+                r[i : i + _BLOCK],
+                features,
+                scale,
+                None if gap is None else gap[i : i + _BLOCK],
+                mirror,
             )
             for i in range(0, m, _BLOCK)
         ]
         return (np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]))
     tol = 1e-7 * np.maximum(scale, np.abs(r))
     tol2 = np.where(tol > 0, tol * tol, 1e-300)
+    im2 = None
+    if mirror is not None and np.any(mirror):
+        im2 = np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf)
     if gap is None or n < 2:
         rows = np.arange(m)
         best = np.empty((m, n))
@@ -155,6 +175,8 @@ def _scales_and_gap(
         if n > 1:
             d2[:, np.arange(n), np.arange(n)] = np.inf
         best[rows] = d2.min(axis=1)
+        if im2 is not None:
+            best[rows] = np.minimum(best[rows], im2[rows])
     gap = np.sqrt(best)
     # coincident points (closer than tol, rare) are ignored: redo those rows with the mask
     redo = np.flatnonzero(np.any(best <= tol2, axis=1))
@@ -163,6 +185,9 @@ def _scales_and_gap(
         sub[:, np.arange(n), np.arange(n)] = np.inf
         np.putmask(sub, sub <= tol2[redo][:, None, :], np.inf)
         best[redo] = sub.min(axis=1)
+        if im2 is not None:
+            own = im2[redo]
+            best[redo] = np.minimum(best[redo], np.where(own > tol2[redo], own, np.inf))
     if features.size:
         rq = r
         fq = features
@@ -214,13 +239,21 @@ def sqdist(a: CArr, b: CArr) -> FArr:
     return np.asarray(d2)
 
 
-def match(pred: CArr, nxt: CArr) -> NDArray[np.intp]:
+def match(
+    pred: CArr, nxt: CArr, mirror: NDArray[np.bool_] | None = None
+) -> NDArray[np.intp]:
     """Optimal assignment per row: ``perm[s, i]`` = index in ``nxt[s]`` matched to ``pred[s, i]``.
 
     Where every predicted root's nearest neighbour (squared distance, same argmin) is distinct,
     that choice is already optimal; ``linear_sum_assignment`` on ``|pred - nxt|`` runs only for
-    the other rows.
+    the other rows. With ``mirror`` (see :class:`RootProvider`), mirrored and other columns are
+    matched among themselves.
     """
+    if mirror is not None and np.any(mirror) and not np.all(mirror):
+        perm = np.empty(pred.shape, dtype=np.intp)
+        for cols in (np.flatnonzero(mirror), np.flatnonzero(~mirror)):
+            perm[:, cols] = cols[match(pred[:, cols], nxt[:, cols])]
+        return perm
     am = np.concatenate([np.argmin(sqdist(pred[i : i + _BLOCK], nxt[i : i + _BLOCK]), axis=1)
                          for i in range(0, pred.shape[0], _BLOCK)]) if pred.shape[0] else (
         np.zeros(pred.shape, dtype=np.intp))
@@ -262,7 +295,7 @@ def _segment_data(
     v = None if st.vel is None else st.vel[idx]
     pred = _predict(prov, r[idx], g[idx], g[idx + 1], v, sc[idx])
     if cand is None:
-        perm = match(pred, r[idx + 1])
+        perm = match(pred, r[idx + 1], prov.mirror)
     else:
         perm = np.array(cand, dtype=np.intp, copy=True)
         with np.errstate(invalid="ignore"):
@@ -270,7 +303,7 @@ def _segment_data(
             ok = np.all(d < 0.5 * np.take_along_axis(st.gap[idx + 1], perm, axis=1), axis=1)
         bad = np.flatnonzero(~ok)
         if bad.size:
-            perm[bad] = match(pred[bad], r[idx[bad] + 1])
+            perm[bad] = match(pred[bad], r[idx[bad] + 1], prov.mirror)
     nxt = np.take_along_axis(r[idx + 1], perm, axis=1)
     disp = np.abs(nxt - r[idx])
     sc_next = np.take_along_axis(sc[idx + 1], perm, axis=1)
@@ -363,7 +396,7 @@ def _insert(
     if not np.all(ok):
         fb = np.flatnonzero(~ok)
         sd = prov.seeds(ng[fb])
-        fpm = match(guess[fb], sd.roots)
+        fpm = match(guess[fb], sd.roots, prov.mirror)
         nr[fb] = np.take_along_axis(sd.roots, fpm, axis=1)
         if nvel is not None and sd.velocity is not None:
             nvel[fb] = np.take_along_axis(sd.velocity, fpm, axis=1)
@@ -372,7 +405,7 @@ def _insert(
         nres[fb] = _residual_column(sd.residual, fb.size)
         if ngap_known is not None:
             ngap_known[fb] = np.nan
-    nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale, ngap_known)
+    nsc, ngap = _scales_and_gap(nr, prov.features, prov.scale, ngap_known, prov.mirror)
     nsc = _floor(nsc, nacc)
     # merge
     allg = np.concatenate([g, ng])
@@ -558,7 +591,7 @@ def continue_roots(
     sd = prov.seeds(g)
     r, vel, acc = sd.roots, sd.velocity, sd.accuracy
     converged = False
-    sc, gap = _scales_and_gap(r, prov.features, prov.scale)
+    sc, gap = _scales_and_gap(r, prov.features, prov.scale, None, prov.mirror)
     sc = _floor(sc, acc)
     st = _State(g, r, sc, gap, vel, np.zeros((0, r.shape[1]), dtype=np.intp), np.zeros(0),
                 _residual_column(sd.residual, g.size))

@@ -35,10 +35,16 @@ from flexctl.errors import ParameterError
 from flexctl.lti.convert import SisoSystem, as_siso
 from flexctl.rlocus import special
 from flexctl.rlocus.chareq import CoefficientEquation, FactoredEquation, char_equation
-from flexctl.rlocus.continuation import RootProvider, Solved, continue_roots, sqdist
+from flexctl.rlocus.continuation import (
+    ContinuationResult,
+    RootProvider,
+    Solved,
+    continue_roots,
+    sqdist,
+)
 from flexctl.rlocus.data import Asymptotes, Crossing, RootLocusData, SpecialPoint
 
-__all__ = ["root_locus_map", "polish_roots", "gain_scale"]
+__all__ = ["root_locus_map", "polish_roots", "gain_scale", "SYMMETRIC_MIN_ORDER"]
 
 CArr = NDArray[np.complex128]
 FArr = NDArray[np.float64]
@@ -46,21 +52,40 @@ Eq = CoefficientEquation | FactoredEquation
 
 _RES_OK = 1e-11
 
+#: Closed-loop order from which :func:`root_locus_map` stores conjugate pairs once by default
+#: (``benchmarks/bench_rlocus.py --symmetric-compare``: faster at order 20, slower at 10-12).
+SYMMETRIC_MIN_ORDER = 16
 
-def _nearest(r: CArr) -> FArr:
-    """Distance from each root to the nearest other root of its row (inf for one root)."""
+
+def _nearest(r: CArr, mirror: NDArray[np.bool_] | None = None) -> FArr:
+    """Distance from each root to the nearest other root of its row (inf for one root).
+
+    ``mirror`` columns (see :class:`RootProvider`) also count the distance to their unstored
+    conjugate, ``2 |Im r|``.
+    """
     n = r.shape[1]
-    if n < 2:
-        return np.full(r.shape, np.inf)
     if r.shape[0] > 128:  # blocks that stay in cache
-        return np.concatenate([_nearest(r[i : i + 128]) for i in range(0, r.shape[0], 128)])
-    d2 = sqdist(r, r)
-    d2[:, np.arange(n), np.arange(n)] = np.inf
-    return np.asarray(np.sqrt(np.min(d2, axis=1)))
+        return np.concatenate(
+            [_nearest(r[i : i + 128], mirror) for i in range(0, r.shape[0], 128)]
+        )
+    if n < 2:
+        out = np.full(r.shape, np.inf)
+    else:
+        d2 = sqdist(r, r)
+        d2[:, np.arange(n), np.arange(n)] = np.inf
+        out = np.min(d2, axis=1)
+    if mirror is not None and np.any(mirror):
+        out = np.minimum(out, np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf))
+    return np.asarray(np.sqrt(out))
 
 
 def polish_roots(
-    eq: Eq, r: CArr, gains: FArr, iters: int = 8, nearest: FArr | None = None
+    eq: Eq,
+    r: CArr,
+    gains: FArr,
+    iters: int = 8,
+    nearest: FArr | None = None,
+    mirror: NDArray[np.bool_] | None = None,
 ) -> tuple[CArr, FArr, CArr, FArr]:
     """Newton-polish roots ``r`` (M, n) of ``D + K N`` at ``gains`` (M,).
 
@@ -68,12 +93,14 @@ def polish_roots(
     their attainable accuracy (rad/s).
 
     A Newton step is accepted only where it lowers ``|D + K N|``, and it is limited to a quarter
-    of the distance to the nearest other root, so a root cannot jump to a neighbour.
+    of the distance to the nearest other root, so a root cannot jump to a neighbour. A
+    ``mirror`` column (a root stored for itself and its conjugate) that ends below the real
+    axis is replaced by its conjugate (the same pair).
     """
     r = np.array(r, dtype=complex, copy=True)
     kk = np.asarray(gains, float)
     k = kk[:, None]
-    lim = 0.25 * (_nearest(r) if nearest is None else nearest)
+    lim = 0.25 * (_nearest(r, mirror) if nearest is None else nearest)
     f, df = eq.f_df(r, k)
     # Each root's iteration is independent of the others (``lim`` is fixed), so after the first
     # full evaluation only the unfinished roots are carried, as a flat list. ``f`` and ``df``
@@ -115,8 +142,14 @@ def polish_roots(
         if idx.size == 0:
             break
     r = flat_r.reshape(shape)
-    rs = eq.snap(r, kk)
     f, df = flat_f.reshape(shape), flat_df.reshape(shape)
+    if mirror is not None and np.any(mirror):
+        below = mirror[None, :] & (r.imag < 0)
+        if np.any(below):  # real coefficients: chi(conj s) = conj chi(s)
+            r = np.where(below, np.conj(r), r)
+            f = np.where(below, np.conj(f), f)
+            df = np.where(below, np.conj(df), df)
+    rs = eq.snap(r, kk)
     moved = rs != r
     if np.any(moved):  # structural roots set exactly: evaluate there
         i, j = np.nonzero(moved)
@@ -209,7 +242,7 @@ def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
     return seeds
 
 
-def _refine(eq: Eq) -> Any:
+def _refine(eq: Eq, mirror: NDArray[np.bool_] | None = None) -> Any:
     local = _cluster_guesses(eq)
 
     def refine(guess: CArr, g: FArr, spacing: FArr) -> Solved:
@@ -220,11 +253,16 @@ def _refine(eq: Eq) -> Any:
         near = np.array(spacing, dtype=float, copy=True)
         rows = np.flatnonzero(np.any(~(near > 0), axis=1))
         if rows.size:
-            near[rows] = _nearest(guess[rows])
-        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=near)
+            near[rows] = _nearest(guess[rows], mirror)
+        r, res, dchi, acc = polish_roots(eq, guess, g, nearest=near, mirror=mirror)
         ok = np.all(res <= _RES_OK, axis=1)
         n = r.shape[1]
-        gap = _nearest(r)
+        gap = _nearest(r, mirror)
+        if mirror is not None and np.any(mirror):
+            # a stored pair collapsed onto the real axis (its two roots onto one)
+            with np.errstate(invalid="ignore"):
+                flat = np.abs(r.imag) < 1e-3 * np.abs(guess.imag)
+            ok &= ~np.any(mirror[None, :] & flat, axis=1)
         # Two roots i, j have collapsed onto one if |r_i - r_j| < 1e-3 |g_i - g_j| (g: guesses).
         # Then gap_i <= |r_i - r_j| < 1.002e-3 (m_i + m_j), m = |r - g|: only rows where some
         # root is that close to another need the pairwise check.
@@ -260,14 +298,16 @@ def _snap_special(
         ell = float(np.min(np.abs(others - b.s))) if others.size else max(1.0, abs(b.s))
         items.append((b.gain, b.s, 1e-3 * ell))
 
-    def snap(r: CArr, g: FArr) -> CArr:
+    def snap(r: CArr, g: FArr, mirror: NDArray[np.bool_] | None = None) -> CArr:
         if not items and not crs:
             return r
         r = r.copy()
+        # a mirror column stands for two roots (itself and its conjugate)
+        weight = np.ones(r.shape[1], int) if mirror is None else np.where(mirror, 2, 1)
         for gain, s0, tol in items:
             for i in np.flatnonzero(g == gain):
                 near = np.abs(r[i] - s0) <= tol
-                if np.count_nonzero(near) >= 2:
+                if int(np.sum(weight[near])) >= 2:
                     r[i, near] = s0
         for c in crs:
             for i in np.flatnonzero(g == c.gain):
@@ -278,6 +318,176 @@ def _snap_special(
         return r
 
     return snap
+
+
+class _NotSymmetric(Exception):
+    """A sample does not fit the interval's conjugate-symmetric layout."""
+
+
+def _real_tol(r: CArr, scale: float) -> FArr:
+    """Imaginary parts up to this are taken as real (eigenvalues of real matrices have exact
+    zeros; this covers open-loop poles computed from coefficients)."""
+    return np.asarray(1e-13 * np.maximum(np.abs(r), scale))
+
+
+def _classify(raw: CArr, scale: float) -> NDArray[np.intp]:
+    """0 for upper roots, 1 for real ones, 2 for lower ones."""
+    tol = _real_tol(raw, scale)
+    return np.asarray(np.where(np.abs(raw.imag) <= tol, 1, np.where(raw.imag > 0, 0, 2)))
+
+
+def _layout_rows(raw: CArr, p: int, q: int, scale: float, reference: Any) -> CArr:
+    """Roots ``raw`` (M, n) of a real polynomial as ``p`` upper roots then ``q`` real ones.
+
+    Rows with other counts (at an interval end: a double real root at a real breakaway gain, or
+    repeated real poles at K = 0) take their layout from ``reference(i)``, the laid-out roots
+    (1, p + q) at a gain just inside the interval: each root of the row is assigned to the
+    nearest of that full set (optimal assignment), and the ones assigned to its upper roots are
+    stored as upper roots (conjugated if below the axis). Raises :class:`_NotSymmetric` if the
+    reference does not have the layout either.
+    """
+    m, n = raw.shape
+    if 2 * p + q != n:
+        raise _NotSymmetric
+    kind = _classify(raw, scale)
+    out = np.empty((m, p + q), complex)
+    fast = (np.sum(kind == 0, axis=1) == p) & (np.sum(kind == 1, axis=1) == q)
+    if np.any(fast):
+        order = np.argsort(kind[fast], axis=1, kind="stable")
+        srt = np.take_along_axis(raw[fast], order, axis=1)[:, : p + q]
+        srt[:, p:] = srt[:, p:].real
+        out[fast] = srt
+    for i in np.flatnonzero(~fast).tolist():
+        ref = reference(i)
+        full = np.concatenate([ref[:p], ref[p:], np.conj(ref[:p])])
+        rows, cols = linear_sum_assignment(np.abs(full[:, None] - raw[i][None, :]))
+        got = raw[i][cols[np.argsort(rows)]]
+        up = got[:p]
+        out[i, :p] = np.where(up.imag < 0, np.conj(up), up)
+        out[i, p:] = got[p : p + q].real
+    return out
+
+
+def _symmetric_seeds(
+    eq: Eq, p: int, q: int, scale: float, mirror: NDArray[np.bool_], ends: tuple[float, float]
+) -> Any:
+    a, b = ends
+
+    def laid_out(g: FArr, inner: bool) -> CArr:
+        g = np.asarray(g, float)
+        raw = np.empty((g.size, eq.n), complex)
+        zero = g == 0.0
+        if np.any(~zero):
+            raw[~zero] = eq.seed_roots(g[~zero])
+        if np.any(zero):
+            raw[zero] = eq.poles[None, :]
+
+        def reference(i: int) -> CArr:
+            if inner or g[i] not in (a, b):
+                raise _NotSymmetric
+            # just inside: a double root there has split by ~sqrt(1e-6) of the scale
+            edge = float(g[i])
+            step = min(1e-6 * max(abs(edge), b - a), 1e-3 * (b - a))
+            gi = a + step if edge == a else b - step
+            return laid_out(np.array([gi]), True)[0]
+
+        return _layout_rows(raw, p, q, scale, reference)
+
+    def seeds(g: FArr) -> Solved:
+        g = np.asarray(g, float)
+        zero = g == 0.0
+        r = laid_out(g, False)
+        res = np.zeros(r.shape)
+        dchi = np.empty(r.shape, complex)
+        acc = np.zeros(r.shape)
+        if np.any(~zero):
+            r[~zero], res[~zero], dchi[~zero], acc[~zero] = polish_roots(
+                eq, r[~zero], g[~zero], iters=30, mirror=mirror
+            )
+        if np.any(zero):
+            res[zero], dchi[zero], _ = eq.residual_info(r[zero], g[zero])
+        return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0))
+
+    return seeds
+
+
+def _symmetric_continuation(
+    eq: Eq,
+    brk: tuple[SpecialPoint, ...],
+    grid: FArr,
+    features: CArr,
+    scale: float,
+    snap: Any,
+    rel_step: float,
+) -> ContinuationResult | None:
+    """The continuation on half the roots: each conjugate pair stored once (``Im >= 0``).
+
+    The roots of the real polynomial ``D + K N`` leave or reach the real axis only at real
+    multiple roots, i.e. at the real breakaway gains. Between them the numbers of real roots and
+    of pairs are fixed, so each such interval of the grid is run on ``p`` upper and ``q`` real
+    roots (with the distance to the unstored conjugates in the local scales), expanded to the
+    full set and joined to the next at the shared breakaway gain by an optimal assignment.
+    Returns None where this layout does not apply (the caller runs the full continuation).
+    """
+    if _cluster_guesses(eq) is not None or eq.n < 2:
+        return None
+    k_end = float(grid[-1])
+    cuts = sorted({b.gain for b in brk if b.s.imag == 0.0 and 0.0 < b.gain < k_end})
+    edges = [float(grid[0]), *cuts, k_end]
+    pieces: list[ContinuationResult] = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        sub = grid[(grid >= a) & (grid <= b)]
+        if sub.size < 2 or sub[0] != a or sub[-1] != b:
+            return None
+        ev = eq.seed_roots(np.array([0.5 * (a + b)]))[0]
+        tol = _real_tol(ev, scale)
+        nup = int(np.sum(ev.imag > tol))
+        nlo = int(np.sum(ev.imag < -tol))
+        if nup != nlo or nup == 0:
+            return None  # no pairs: nothing to halve
+        p, q = nup, eq.n - 2 * nup
+        mirror = np.concatenate([np.ones(p, bool), np.zeros(q, bool)])
+        seeds_fn = _symmetric_seeds(eq, p, q, scale, mirror, (a, b))
+        refine_fn = _refine(eq, mirror)
+
+        def finish(sol: Solved, g: FArr, mirror: NDArray[np.bool_] = mirror) -> Solved:
+            rs = snap(sol.roots, g, mirror)
+            moved = np.any(rs != sol.roots, axis=1)
+            res = None if sol.residual is None else np.where(moved, np.nan, sol.residual)
+            gap = None if sol.gap is None else np.where(moved[:, None], np.nan, sol.gap)
+            return Solved(rs, sol.velocity, sol.accuracy, res, sol.ok, gap)
+
+        def seeds(g: FArr, fn: Any = seeds_fn, fin: Any = finish) -> Solved:
+            return fin(fn(g), g)
+
+        def refine(guess: CArr, g: FArr, spacing: FArr, fn: Any = refine_fn,
+                   fin: Any = finish) -> Solved:
+            return fin(fn(guess, g, spacing), g)
+
+        prov = RootProvider(seeds=seeds, refine=refine, residual=eq.residual,
+                            features=features, scale=scale, mirror=mirror)
+        try:
+            res = continue_roots(prov, sub, max_rel_step=rel_step)
+        except _NotSymmetric:
+            return None
+        r = res.roots
+        full = np.concatenate([r[:, :p], r[:, p:], np.conj(r[:, :p])], axis=1)
+        pieces.append(ContinuationResult(res.params, full, res.residuals, res.max_step_ratio,
+                                         res.converged))
+    params, roots, resid = pieces[0].params, pieces[0].roots, pieces[0].residuals
+    for nxt in pieces[1:]:
+        # the same gain (a breakaway) ends one interval and starts the next
+        _, cols = linear_sum_assignment(np.abs(roots[-1][:, None] - nxt.roots[0][None, :]))
+        roots = np.concatenate([roots, nxt.roots[1:, cols]])
+        params = np.concatenate([params, nxt.params[1:]])
+        resid = np.concatenate([resid, nxt.residuals[1:]])
+    return ContinuationResult(
+        params=params,
+        roots=roots,
+        residuals=resid,
+        max_step_ratio=max(pc.max_step_ratio for pc in pieces),
+        converged=all(pc.converged for pc in pieces),
+    )
 
 
 def gain_scale(sys: SisoSystem) -> float:
@@ -420,6 +630,7 @@ def root_locus_map(
     k_max: float | None = None,
     max_rel_step: float = 0.02,
     end_tol: float = 0.01,
+    symmetric: bool | None = None,
 ) -> RootLocusData:
     """Compute the root locus of ``1 + K L(s) = 0``.
 
@@ -436,6 +647,11 @@ def root_locus_map(
         Largest displacement of a root between neighbouring samples, relative to its local scale.
     end_tol : float
         Relative closeness of every branch to its end at the last gain.
+    symmetric : bool, optional
+        Store each conjugate pair once during the continuation (the same rules on half the
+        roots). By default only from ``SYMMETRIC_MIN_ORDER`` (16) closed-loop roots up, where it
+        is measured to pay (below, the extra intervals cost more than the smaller arrays save);
+        True or False forces it on or off.
 
     Returns
     -------
@@ -444,6 +660,8 @@ def root_locus_map(
     base = as_siso(sys)
     if not isinstance(negative, bool):
         raise ParameterError("negative", negative, "must be True or False")
+    if symmetric is not None and not isinstance(symmetric, bool):
+        raise ParameterError("symmetric", symmetric, "must be True, False or None")
     rel_step = positive("max_rel_step", max_rel_step)
     tol = positive("end_tol", end_tol)
     full = base.negated() if negative else base
@@ -550,7 +768,15 @@ def root_locus_map(
         features=features,
         scale=scale if scale > 0 else 1.0,
     )
-    res = continue_roots(prov, grid, max_rel_step=rel_step)
+    use_sym = eq.n >= SYMMETRIC_MIN_ORDER if symmetric is None else symmetric
+    sym = None
+    if nf == 0 and use_sym:
+        sym = _symmetric_continuation(
+            eq, brk, grid, features, scale if scale > 0 else 1.0, snap, rel_step
+        )
+        if sym is not None and not sym.converged:
+            sym = None  # the full continuation decides (and reports) a hard case
+    res = sym if sym is not None else continue_roots(prov, grid, max_rel_step=rel_step)
 
     def roots_at(k: float) -> CArr:
         kk = k * sign
