@@ -39,6 +39,7 @@ import control
 import numpy as np
 
 from flexctl.rlocus import root_locus_map
+from flexctl.rlocus.engine import SYMMETRIC_MIN_ORDER
 
 getcontext().prec = 50
 
@@ -234,9 +235,31 @@ def _cross_check_balloon() -> None:
           f"flexctl.balloon.model.open_loop to {worst:.1e} (relative, at 5 frequencies)")
 
 
+def _symmetric_compare(cases: list[tuple[str, control.TransferFunction]], repeat: int) -> None:
+    """Our engine with ``symmetric=False`` and ``True``, timed in alternating runs."""
+    print(f"\n{'system':34s} {'n':>3s} | {'full ms':>8s} {'half ms':>8s} {'half/full':>9s} | "
+          f"{'pts full':>8s} {'pts half':>8s}")
+    for name, sys in cases:
+        n = len(sys.den[0][0]) - 1
+        tf_, th_ = [], []
+        for _ in range(repeat):
+            t, a = _timed(lambda sys=sys: root_locus_map(sys, symmetric=False), 1)
+            tf_.append(t)
+            t, b = _timed(lambda sys=sys: root_locus_map(sys, symmetric=True), 1)
+            th_.append(t)
+        mf, mh = statistics.median(tf_), statistics.median(th_)
+        print(f"{name:34s} {n:3d} | {1e3 * mf:8.1f} {1e3 * mh:8.1f} {mh / mf:9.2f} | "
+              f"{a.gains.size:8d} {b.gains.size:8d}")  # type: ignore[attr-defined]
+    print("(the default uses the symmetric continuation from order "
+          f"{SYMMETRIC_MIN_ORDER} up)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="timing runs per engine (median)")
+    ap.add_argument("--symmetric-compare", action="store_true",
+                    help="also time our engine with the conjugate-symmetric continuation forced "
+                         "on and off (alternating runs), per system")
     args = ap.parse_args()
     cases = [
         ("balloon simplified, Gc = 1", balloon_loop("simplified", None)),
@@ -286,6 +309,8 @@ def main() -> None:
               f"{t_ours / t_pc:6.1f} | {ours.gains.size:8d} {len(pc.gains):6d} | {eo:>9s} "
               f"{ep:>9s} {rat:>9s}")
     _cross_check_balloon()
+    if args.symmetric_compare:
+        _symmetric_compare(cases, args.repeat)
     print("\ncpu = median CPU time per locus (ms), ratio = ours / pc; pts = samples (gains);")
     print("Kerr = worst relative crossing-gain error against the 50-digit reference; pc/ours =")
     print("python-control's error over ours (an exact 0 for ours is counted as 1.1e-16).")

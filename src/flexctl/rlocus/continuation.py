@@ -476,6 +476,14 @@ _SEED_STRIDE = 8
 
 _PROFILE_PTS = 8  # sub-intervals of the Hermite model used to place new samples
 
+#: Split margins: a segment of (estimated) ratio R gets ``ceil(margin R) - 1`` new points. The
+#: first split works from the coarse initial grid; the later ones mend the pieces it
+#: mispredicted, and a wider margin there saves a further pass over a handful of points, whose
+#: fixed cost exceeds that of the few extra samples (benchmarks/bench_rlocus.py: 2-4 % more
+#: samples, 3-6 % less time on the 12th- and 20th-order loops).
+_FIRST_MARGIN = 1.05
+_LATER_MARGIN = 1.2
+
 
 def _log_mean_factor(st: _State, bad: NDArray[np.intp]) -> FArr:
     """How much more than its ratio a segment's motion measures in local-scale units.
@@ -508,18 +516,19 @@ def _log_mean_factor(st: _State, bad: NDArray[np.intp]) -> FArr:
 
 
 def _split_points(
-    prov: RootProvider, st: _State, bad: NDArray[np.intp]
+    prov: RootProvider, st: _State, bad: NDArray[np.intp], margin: float = _FIRST_MARGIN
 ) -> tuple[NDArray[np.intp], FArr, NDArray[np.bool_]]:
     """New samples for the violating segments ``bad``: (segment, fraction t, linear in p?).
 
-    A segment of ratio R gets ``ceil(1.05 R) - 1`` new points. Where the cubic Hermite model of
+    A segment of ratio R gets ``ceil(margin R) - 1`` new points (R from the log-mean of its end
+    scales, :func:`_log_mean_factor`). Where the cubic Hermite model of
     every root's path (from both ends' velocities) is trustworthy, the motion profile of that
     model (largest displacement over the segment scale on ``_PROFILE_PTS`` sub-intervals) sets
     the count (if larger) and places the points at equal shares of the predicted motion, linear
     in the parameter; elsewhere they are equally spaced (geometric in wide segments).
     """
     rb = st.ratio[bad] * _log_mean_factor(st, bad)
-    counts = np.ceil(rb * 1.05).astype(int) - 1
+    counts = np.ceil(rb * margin).astype(int) - 1
     lin_seg = np.zeros(bad.size, bool)
     cum = None
     if st.vel is not None and bad.size:
@@ -548,7 +557,7 @@ def _split_points(
             usable = c[:, -1] > 0
             gi, c = gi[usable], c[usable]
             lin_seg[gi] = True
-            counts[gi] = np.maximum(counts[gi], np.ceil(c[:, -1] * 1.05).astype(int) - 1)
+            counts[gi] = np.maximum(counts[gi], np.ceil(c[:, -1] * margin).astype(int) - 1)
             cum = np.zeros((bad.size, _PROFILE_PTS + 1))
             cum[gi] = c
     counts = np.clip(counts, 1, 200)
@@ -602,6 +611,7 @@ def continue_roots(
         seg = np.searchsorted(g, rest) - 1
         _insert(prov, st, seg, rest, max_rel_step)
     collision_passes = 0
+    first_split = True
     for _ in range(max_passes):
         g, r, perm, ratio = st.g, st.r, st.perm, st.ratio
         # Segments narrower than 8 ulps of their parameter values are not split further; a jump
@@ -618,7 +628,8 @@ def continue_roots(
             break
         if g.size >= max_points:
             break
-        seg, t, lin = _split_points(prov, st, bad)
+        seg, t, lin = _split_points(prov, st, bad, _FIRST_MARGIN if first_split else _LATER_MARGIN)
+        first_split = False
         budget = max_points - g.size
         if seg.size > budget:
             # never exceed max_points in one pass: keep the points of the worst segments
