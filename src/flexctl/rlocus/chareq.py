@@ -90,6 +90,10 @@ class CharEquation(Protocol):
         """``chi`` and ``d chi / ds`` at roots ``r`` (M, n) and gains ``k`` (M, 1)."""
         ...
 
+    def f_df_point(self, x: complex, k: float) -> tuple[complex, complex]:
+        """``chi`` and ``d chi / ds`` at one point ``x`` and gain ``k`` (Python scalars)."""
+        ...
+
 
 _SMALL = 4  # up to this many points, Python scalars beat NumPy's per-call overhead
 
@@ -146,6 +150,7 @@ class CoefficientEquation:
         self.num_pad = np.concatenate([np.zeros(self.den.size - self.num.size), self.num])
         self.poles = np.asarray(sys.poles, complex)
         self.zeros = np.asarray(sys.zeros, complex)
+        self._pairs = list(zip(self.den.tolist(), self.num_pad.tolist(), strict=True))
 
     def derivs(self, s: CArr) -> tuple[CArr, CArr, CArr, CArr, CArr, CArr]:
         s = np.asarray(s, complex)
@@ -169,6 +174,16 @@ class CoefficientEquation:
             dp += p
             p *= r
             p += c[i]
+        return p, dp
+
+    def f_df_point(self, x: complex, k: float) -> tuple[complex, complex]:
+        """``chi`` and ``d chi / ds`` at one point (Horner in Python scalars)."""
+        d0, n0 = self._pairs[0]
+        p = complex(d0 + k * n0)
+        dp = 0j
+        for d, n in self._pairs[1:]:
+            dp = dp * x + p
+            p = p * x + (d + k * n)
         return p, dp
 
     def num_at(self, s: CArr) -> CArr:
@@ -304,6 +319,8 @@ class FactoredEquation:
         self.zeros = np.asarray(sys.zeros, complex)
         self.k = float(sys.gain)
         self.n = self.poles.size
+        self._pole_list = [complex(v) for v in self.poles]
+        self._zero_list = [complex(v) for v in self.zeros]
         a, b, c, d = sys.ss
         self.a = np.asarray(a, float)
         self.bc = np.asarray(b, float) @ np.asarray(c, float)
@@ -318,6 +335,21 @@ class FactoredEquation:
         d, dd, _ = _prod_derivs(r, self.poles)
         n, dn, _ = _prod_derivs(r, self.zeros)
         return d + k * self.k * n, dd + k * self.k * dn
+
+    def f_df_point(self, x: complex, k: float) -> tuple[complex, complex]:
+        """``chi`` and ``d chi / ds`` at one point (products in Python scalars)."""
+        d, dd = 1 + 0j, 0j
+        for a in self._pole_list:
+            y = x - a
+            dd = dd * y + d
+            d = d * y
+        n, dn = 1 + 0j, 0j
+        for a in self._zero_list:
+            y = x - a
+            dn = dn * y + n
+            n = n * y
+        kk = k * self.k
+        return d + kk * n, dd + kk * dn
 
     def num_at(self, s: CArr) -> CArr:
         """``N(s)``."""

@@ -114,7 +114,12 @@ def polish_roots(
     la = lim.reshape(-1)
     ka = np.broadcast_to(k, shape).reshape(-1)
     ra = flat_r.copy()
-    for _ in range(iters):
+    for it in range(iters):
+        if idx.size <= _SCALAR_TAIL:
+            # the last few (slow: near multiple roots) roots, one at a time: a NumPy pass costs
+            # about as much for a handful of roots as for thousands
+            _newton_tail(eq, flat_r, flat_f, flat_df, idx, ra, fa, dfa, la, ka, iters - it)
+            break
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             step = fa / dfa
             step = np.where(np.isfinite(step), step, 0.0)
@@ -157,6 +162,48 @@ def polish_roots(
         f[i, j], df[i, j] = fs[0], dfs[0]
     res, dchi, acc = eq.residual_info(rs, kk, f, df)
     return rs, res, dchi, acc
+
+
+#: Up to this many unfinished roots, :func:`polish_roots` iterates them one at a time.
+_SCALAR_TAIL = 16
+
+
+def _newton_tail(
+    eq: Eq,
+    flat_r: CArr,
+    flat_f: CArr,
+    flat_df: CArr,
+    idx: NDArray[np.intp],
+    ra: CArr,
+    fa: CArr,
+    dfa: CArr,
+    la: FArr,
+    ka: FArr,
+    iters: int,
+) -> None:
+    """The Newton iteration of :func:`polish_roots` for single roots (same rules), in place."""
+    for e, x, f, df, lim, k in zip(
+        idx.tolist(), ra.tolist(), fa.tolist(), dfa.tolist(), la.tolist(), ka.tolist(),
+        strict=True,
+    ):
+        for _ in range(iters):
+            if df == 0:
+                break
+            step = f / df
+            if not (math.isfinite(step.real) and math.isfinite(step.imag)):
+                break
+            a = abs(step)
+            if a > lim:
+                step *= lim / a
+                a = lim
+            if a <= 1e-14 * abs(x):
+                break
+            c = x - step
+            fc, dfc = eq.f_df_point(c, k)
+            if not abs(fc) < abs(f):
+                break
+            x, f, df = c, fc, dfc
+        flat_r[e], flat_f[e], flat_df[e] = x, f, df
 
 
 def _velocity(eq: Eq, r: CArr, dchi: CArr) -> CArr:
