@@ -263,28 +263,46 @@ def _cluster_guesses(eq: Eq) -> Any:
     return apply
 
 
+def _raw_seeds(eq: Eq, g: FArr) -> CArr:
+    """Eigenvalue estimates of the roots at gains ``g``; at K = 0 the open-loop poles themselves
+    (exact data, or polished and merged roots)."""
+    raw = np.empty((g.size, eq.n), complex)
+    zero = g == 0.0
+    if np.any(~zero):
+        raw[~zero] = eq.seed_roots(g[~zero])
+    if np.any(zero):
+        raw[zero] = eq.poles[None, :]
+    return raw
+
+
+def _polished_seeds(
+    eq: Eq, r: CArr, g: FArr, mirror: NDArray[np.bool_] | None = None
+) -> Solved:
+    """Starting values ``r`` at gains ``g`` Newton-polished (K = 0 rows kept as given)."""
+    r = np.array(r, dtype=complex, copy=True)
+    res = np.zeros(r.shape)
+    dchi = np.empty(r.shape, complex)
+    acc = np.zeros(r.shape)
+    zero = g == 0.0
+    if np.any(~zero):
+        r[~zero], res[~zero], dchi[~zero], acc[~zero] = polish_roots(
+            eq, r[~zero], g[~zero], iters=30, mirror=mirror
+        )
+    if np.any(zero):
+        res[zero], dchi[zero], _ = eq.residual_info(r[zero], g[zero])
+    return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0))
+
+
 def _seed_solver(eq: Eq, sys: SisoSystem) -> Any:
     local = _cluster_guesses(eq)
 
     def seeds(g: FArr) -> Solved:
         g = np.asarray(g, float)
-        out = np.empty((g.size, eq.n), complex)
-        dchi = np.empty((g.size, eq.n), complex)
-        acc = np.zeros((g.size, eq.n))
-        res = np.zeros((g.size, eq.n))
-        zero = g == 0.0
-        if np.any(~zero):
-            raw = eq.seed_roots(g[~zero])
-            if local is not None:
-                raw = local(raw, g[~zero])
-            out[~zero], res[~zero], dchi[~zero], acc[~zero] = polish_roots(
-                eq, raw, g[~zero], iters=30
-            )
-        if np.any(zero):
-            # K = 0: the open-loop poles themselves (exact data, or polished and merged roots)
-            out[zero] = eq.poles[None, :]
-            res[zero], dchi[zero], _ = eq.residual_info(out[zero], g[zero])
-        return Solved(out, _velocity(eq, out, dchi), acc, np.max(res, axis=1, initial=0.0))
+        raw = _raw_seeds(eq, g)
+        if local is not None:
+            nz = g != 0.0
+            raw[nz] = local(raw[nz], g[nz])
+        return _polished_seeds(eq, raw, g)
 
     return seeds
 
@@ -367,6 +385,16 @@ def _snap_special(
     return snap
 
 
+def _snapped(sol: Solved, g: FArr, snap: Any, mirror: NDArray[np.bool_] | None = None) -> Solved:
+    """``sol`` with the special points snapped; a sample whose roots were moved gets its
+    residual at the end and its root spacing recomputed (NaN)."""
+    rs = snap(sol.roots, g, mirror)
+    moved = np.any(rs != sol.roots, axis=1)
+    res = None if sol.residual is None else np.where(moved, np.nan, sol.residual)
+    gap = None if sol.gap is None else np.where(moved[:, None], np.nan, sol.gap)
+    return Solved(rs, sol.velocity, sol.accuracy, res, sol.ok, gap)
+
+
 class _NotSymmetric(Exception):
     """A sample does not fit the interval's conjugate-symmetric layout."""
 
@@ -422,12 +450,7 @@ def _symmetric_seeds(
 
     def laid_out(g: FArr, inner: bool) -> CArr:
         g = np.asarray(g, float)
-        raw = np.empty((g.size, eq.n), complex)
-        zero = g == 0.0
-        if np.any(~zero):
-            raw[~zero] = eq.seed_roots(g[~zero])
-        if np.any(zero):
-            raw[zero] = eq.poles[None, :]
+        raw = _raw_seeds(eq, g)
 
         def reference(i: int) -> CArr:
             if inner or g[i] not in (a, b):
@@ -442,20 +465,34 @@ def _symmetric_seeds(
 
     def seeds(g: FArr) -> Solved:
         g = np.asarray(g, float)
-        zero = g == 0.0
-        r = laid_out(g, False)
-        res = np.zeros(r.shape)
-        dchi = np.empty(r.shape, complex)
-        acc = np.zeros(r.shape)
-        if np.any(~zero):
-            r[~zero], res[~zero], dchi[~zero], acc[~zero] = polish_roots(
-                eq, r[~zero], g[~zero], iters=30, mirror=mirror
-            )
-        if np.any(zero):
-            res[zero], dchi[zero], _ = eq.residual_info(r[zero], g[zero])
-        return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0))
+        return _polished_seeds(eq, laid_out(g, False), g, mirror)
 
     return seeds
+
+
+def _interval_provider(
+    eq: Eq,
+    p: int,
+    q: int,
+    ends: tuple[float, float],
+    features: CArr,
+    scale: float,
+    snap: Any,
+) -> RootProvider:
+    """Root provider of one interval of the symmetric continuation: ``p`` stored pairs, then
+    ``q`` real roots."""
+    mirror = np.concatenate([np.ones(p, bool), np.zeros(q, bool)])
+    seeds_fn = _symmetric_seeds(eq, p, q, scale, mirror, ends)
+    refine_fn = _refine(eq, mirror)
+
+    def seeds(g: FArr) -> Solved:
+        return _snapped(seeds_fn(g), g, snap, mirror)
+
+    def refine(guess: CArr, g: FArr, spacing: FArr) -> Solved:
+        return _snapped(refine_fn(guess, g, spacing), g, snap, mirror)
+
+    return RootProvider(seeds=seeds, refine=refine, residual=eq.residual, features=features,
+                        scale=scale, mirror=mirror)
 
 
 def _symmetric_continuation(
@@ -493,26 +530,7 @@ def _symmetric_continuation(
         if nup != nlo or nup == 0:
             return None  # no pairs: nothing to halve
         p, q = nup, eq.n - 2 * nup
-        mirror = np.concatenate([np.ones(p, bool), np.zeros(q, bool)])
-        seeds_fn = _symmetric_seeds(eq, p, q, scale, mirror, (a, b))
-        refine_fn = _refine(eq, mirror)
-
-        def finish(sol: Solved, g: FArr, mirror: NDArray[np.bool_] = mirror) -> Solved:
-            rs = snap(sol.roots, g, mirror)
-            moved = np.any(rs != sol.roots, axis=1)
-            res = None if sol.residual is None else np.where(moved, np.nan, sol.residual)
-            gap = None if sol.gap is None else np.where(moved[:, None], np.nan, sol.gap)
-            return Solved(rs, sol.velocity, sol.accuracy, res, sol.ok, gap)
-
-        def seeds(g: FArr, fn: Any = seeds_fn, fin: Any = finish) -> Solved:
-            return fin(fn(g), g)
-
-        def refine(guess: CArr, g: FArr, spacing: FArr, fn: Any = refine_fn,
-                   fin: Any = finish) -> Solved:
-            return fin(fn(guess, g, spacing), g)
-
-        prov = RootProvider(seeds=seeds, refine=refine, residual=eq.residual,
-                            features=features, scale=scale, mirror=mirror)
+        prov = _interval_provider(eq, p, q, (a, b), features, scale, snap)
         try:
             res = continue_roots(prov, sub, max_rel_step=rel_step)
         except _NotSymmetric:
@@ -772,23 +790,17 @@ def root_locus_map(
     nf = fixed.size
 
     def finish(sol: Solved, g: FArr) -> Solved:
-        """Snap the special points; append the structural roots. A sample whose roots were
-        moved, or any sample of a loop with structural roots (whose residual is measured on the
-        full loop), gets its residual at the end and its root spacing recomputed (NaN / None)."""
-        r, v, a = sol.roots, sol.velocity, sol.accuracy
-        rs = snap(r, g)
-        res, gap = sol.residual, sol.gap
-        moved = np.any(rs != r, axis=1)
-        if res is not None:
-            res = np.where(moved, np.nan, res)
+        """Snap the special points (:func:`_snapped`); append the structural roots. A loop with
+        structural roots (whose residual is measured on the full loop) gets its residuals and
+        root spacings at the end (None)."""
+        sol = _snapped(sol, g, snap)
         if nf == 0:
-            if gap is not None:
-                gap = np.where(moved[:, None], np.nan, gap)
-            return Solved(rs, v, a, res, sol.ok, gap)
-        m = r.shape[0]
+            return sol
+        v, a = sol.velocity, sol.accuracy
+        m = sol.roots.shape[0]
         assert v is not None and a is not None
         return Solved(
-            np.concatenate([rs, np.broadcast_to(fixed, (m, nf))], axis=1),
+            np.concatenate([sol.roots, np.broadcast_to(fixed, (m, nf))], axis=1),
             np.concatenate([v, np.zeros((m, nf), complex)], axis=1),
             np.concatenate([a, np.zeros((m, nf))], axis=1),
             None,
