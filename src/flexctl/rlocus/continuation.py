@@ -342,6 +342,37 @@ def _collisions(
     return segs, ts
 
 
+def _segment_ends(
+    prov: RootProvider, st: _State, seg: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], CArr, CArr, CArr | None, CArr | None, NDArray[np.bool_] | None]:
+    """Matching ``pm`` of segments ``seg``, the roots ``a``, ``b`` at both ends along it, and the
+    end velocities times the segment width ``va``, ``vb`` with the (elementwise) mask ``good``
+    of those trustworthy for a Hermite model (finite, ``|v h| <= 3 |b - a|`` + 1e-12 of the
+    problem scale); the last three are None without velocities."""
+    pm = st.perm[seg]
+    a = st.r[seg]
+    b = np.take_along_axis(st.r[seg + 1], pm, axis=1)
+    if st.vel is None:
+        return pm, a, b, None, None, None
+    h = (st.g[seg + 1] - st.g[seg])[:, None]
+    lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
+    with np.errstate(invalid="ignore", over="ignore"):
+        va = st.vel[seg] * h
+        vb = np.take_along_axis(st.vel[seg + 1], pm, axis=1) * h
+        good = np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim) & (np.abs(vb) <= lim)
+    return pm, a, b, va, vb, good
+
+
+def _hermite(a: CArr, b: CArr, va: CArr, vb: CArr, t: FArr) -> CArr:
+    """Cubic Hermite path from ``a`` to ``b`` with end slopes ``va``, ``vb`` at fractions ``t``."""
+    t2 = t * t
+    t3 = t2 * t
+    return np.asarray(
+        (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * va + (-2 * t3 + 3 * t2) * b
+        + (t3 - t2) * vb
+    )
+
+
 def _insert(
     prov: RootProvider,
     st: _State,
@@ -360,25 +391,11 @@ def _insert(
     perm, ratio = st.perm, st.ratio
     ga, gb = g[seg], g[seg + 1]
     tt = ((ng - ga) / (gb - ga))[:, None]
-    pm = perm[seg]
-    a = r[seg]
-    b = np.take_along_axis(r[seg + 1], pm, axis=1)
+    pm, a, b, va, vb, good = _segment_ends(prov, st, seg)
     guess = a + tt * (b - a)
-    if vel is not None:
+    if va is not None and vb is not None and good is not None:
         # cubic Hermite predictor from the end velocities, where they are trustworthy
-        h = (gb - ga)[:, None]
-        lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
-        with np.errstate(invalid="ignore", over="ignore"):
-            va = vel[seg] * h
-            vb = np.take_along_axis(vel[seg + 1], pm, axis=1) * h
-            good = (np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
-                    & (np.abs(vb) <= lim))
-        va = np.where(good, va, 0)
-        vb = np.where(good, vb, 0)
-        t2 = tt * tt
-        t3 = t2 * tt
-        herm = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tt) * va
-                + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
+        herm = _hermite(a, b, np.where(good, va, 0), np.where(good, vb, 0), tt)
         guess = np.where(good, herm, guess)
     # lower bound of each guess's distance to the nearest other guess, from either end by the
     # triangle inequality: |g_i - g_j| >= gap_i - |g_i - a_i| - |g_j - a_j| (<= 0: unknown)
@@ -485,7 +502,9 @@ _FIRST_MARGIN = 1.05
 _LATER_MARGIN = 1.2
 
 
-def _log_mean_factor(st: _State, bad: NDArray[np.intp]) -> FArr:
+def _log_mean_factor(
+    st: _State, bad: NDArray[np.intp], pm: NDArray[np.intp], a: CArr, b: CArr
+) -> FArr:
     """How much more than its ratio a segment's motion measures in local-scale units.
 
     The ratio divides a root's displacement ``d`` by the larger end scale. If the scale varies
@@ -493,13 +512,10 @@ def _log_mean_factor(st: _State, bad: NDArray[np.intp]) -> FArr:
     ``d ln(s_b / s_a) / (s_b - s_a)``: exact for power-law paths (a root leaving a pole or
     reaching a zero, ``r - p ~ K^a``, or running along an asymptote), where pieces of equal ratio
     are geometric in the gain. Returns that measure over the ratio's (largest over the roots,
-    at least 1) for each segment in ``bad``.
+    at least 1) for each segment in ``bad`` (``pm``, ``a``, ``b``: see :func:`_segment_ends`).
     """
     if bad.size == 0:
         return np.ones(0)
-    pm = st.perm[bad]
-    a = st.r[bad]
-    b = np.take_along_axis(st.r[bad + 1], pm, axis=1)
     sa = st.sc[bad]
     sb = np.take_along_axis(st.sc[bad + 1], pm, axis=1)
     d = np.abs(b - a)
@@ -527,28 +543,17 @@ def _split_points(
     the count (if larger) and places the points at equal shares of the predicted motion, linear
     in the parameter; elsewhere they are equally spaced (geometric in wide segments).
     """
-    rb = st.ratio[bad] * _log_mean_factor(st, bad)
+    pm, a, b, va, vb, good_el = _segment_ends(prov, st, bad)
+    rb = st.ratio[bad] * _log_mean_factor(st, bad, pm, a, b)
     counts = np.ceil(rb * margin).astype(int) - 1
     lin_seg = np.zeros(bad.size, bool)
     cum = None
-    if st.vel is not None and bad.size:
-        g, r, vel, pm = st.g, st.r, st.vel, st.perm[bad]
-        a = r[bad]
-        b = np.take_along_axis(r[bad + 1], pm, axis=1)
-        h = (g[bad + 1] - g[bad])[:, None]
-        lim = 3.0 * np.abs(b - a) + 1e-12 * prov.scale
-        with np.errstate(invalid="ignore", over="ignore"):
-            va = vel[bad] * h
-            vb = np.take_along_axis(vel[bad + 1], pm, axis=1) * h
-            good = np.all(np.isfinite(va) & np.isfinite(vb) & (np.abs(va) <= lim)
-                          & (np.abs(vb) <= lim), axis=1)
+    if va is not None and vb is not None and good_el is not None and bad.size:
+        good = np.all(good_el, axis=1)
         if np.any(good):
             tk = np.linspace(0.0, 1.0, _PROFILE_PTS + 1)[None, :, None]
-            t2, t3 = tk * tk, tk * tk * tk
             gi = np.flatnonzero(good)
-            a, b, va, vb = a[gi][:, None], b[gi][:, None], va[gi][:, None], vb[gi][:, None]
-            path = ((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + tk) * va
-                    + (-2 * t3 + 3 * t2) * b + (t3 - t2) * vb)
+            path = _hermite(a[gi][:, None], b[gi][:, None], va[gi][:, None], vb[gi][:, None], tk)
             sc = np.maximum(st.sc[bad[gi]], np.take_along_axis(st.sc[bad[gi] + 1], pm[gi], axis=1))
             with np.errstate(divide="ignore", invalid="ignore"):
                 w = np.max(np.abs(np.diff(path, axis=1)) / sc[:, None, :], axis=2)
