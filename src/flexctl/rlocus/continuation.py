@@ -41,6 +41,7 @@ __all__ = [
     "local_scales",
     "match",
     "sqdist",
+    "nearest_sq",
     "ACCURACY_FACTOR",
 ]
 
@@ -161,22 +162,13 @@ def _scales_and_gap(
         return (np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]))
     tol = 1e-7 * np.maximum(scale, np.abs(r))
     tol2 = np.where(tol > 0, tol * tol, 1e-300)
-    im2 = None
-    if mirror is not None and np.any(mirror):
-        im2 = np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf)
-    if gap is None or n < 2:
-        rows = np.arange(m)
-        best = np.empty((m, n))
+    if gap is None:
+        best = nearest_sq(r, mirror)
     else:
         best = np.square(gap)
         rows = np.flatnonzero(np.any(np.isnan(best), axis=1))
-    if rows.size:
-        d2 = sqdist(r[rows], r[rows])
-        if n > 1:
-            d2[:, np.arange(n), np.arange(n)] = np.inf
-        best[rows] = d2.min(axis=1)
-        if im2 is not None:
-            best[rows] = np.minimum(best[rows], im2[rows])
+        if rows.size:
+            best[rows] = nearest_sq(r[rows], mirror)
     gap = np.sqrt(best)
     # coincident points (closer than tol, rare) are ignored: redo those rows with the mask
     redo = np.flatnonzero(np.any(best <= tol2, axis=1))
@@ -185,8 +177,8 @@ def _scales_and_gap(
         sub[:, np.arange(n), np.arange(n)] = np.inf
         np.putmask(sub, sub <= tol2[redo][:, None, :], np.inf)
         best[redo] = sub.min(axis=1)
-        if im2 is not None:
-            own = im2[redo]
+        if mirror is not None and np.any(mirror):
+            own = np.where(mirror[None, :], 4.0 * r.imag[redo] ** 2, np.inf)
             best[redo] = np.minimum(best[redo], np.where(own > tol2[redo], own, np.inf))
     if features.size:
         rq = r
@@ -205,6 +197,24 @@ def _scales_and_gap(
             eb[redo] = sub.min(axis=1)
         np.minimum(best, eb, out=best)
     return np.asarray(np.sqrt(best)), np.asarray(gap)
+
+
+def nearest_sq(r: CArr, mirror: NDArray[np.bool_] | None = None) -> FArr:
+    """Squared distance from each root of each row of ``r`` (M, n) to the nearest other root of
+    its row (inf for one root); ``mirror`` columns (see :class:`RootProvider`) also count their
+    unstored conjugate, at ``2 |Im r|``."""
+    m, n = r.shape
+    if m > _BLOCK:
+        return np.concatenate([nearest_sq(r[i : i + _BLOCK], mirror) for i in range(0, m, _BLOCK)])
+    if n < 2:
+        out = np.full(r.shape, np.inf)
+    else:
+        d2 = sqdist(r, r)
+        d2[:, np.arange(n), np.arange(n)] = np.inf
+        out = d2.min(axis=1)
+    if mirror is not None and np.any(mirror):
+        out = np.minimum(out, np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf))
+    return np.asarray(out)
 
 
 def _conjugate_symmetric(f: CArr) -> bool:

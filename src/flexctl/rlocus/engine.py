@@ -40,7 +40,7 @@ from flexctl.rlocus.continuation import (
     RootProvider,
     Solved,
     continue_roots,
-    sqdist,
+    nearest_sq,
 )
 from flexctl.rlocus.data import Asymptotes, Crossing, RootLocusData, SpecialPoint
 
@@ -58,25 +58,9 @@ SYMMETRIC_MIN_ORDER = 16
 
 
 def _nearest(r: CArr, mirror: NDArray[np.bool_] | None = None) -> FArr:
-    """Distance from each root to the nearest other root of its row (inf for one root).
-
-    ``mirror`` columns (see :class:`RootProvider`) also count the distance to their unstored
-    conjugate, ``2 |Im r|``.
-    """
-    n = r.shape[1]
-    if r.shape[0] > 128:  # blocks that stay in cache
-        return np.concatenate(
-            [_nearest(r[i : i + 128], mirror) for i in range(0, r.shape[0], 128)]
-        )
-    if n < 2:
-        out = np.full(r.shape, np.inf)
-    else:
-        d2 = sqdist(r, r)
-        d2[:, np.arange(n), np.arange(n)] = np.inf
-        out = np.min(d2, axis=1)
-    if mirror is not None and np.any(mirror):
-        out = np.minimum(out, np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf))
-    return np.asarray(np.sqrt(out))
+    """Distance from each root to the nearest other root of its row (inf for one root;
+    :func:`flexctl.rlocus.continuation.nearest_sq`)."""
+    return np.asarray(np.sqrt(nearest_sq(r, mirror)))
 
 
 def polish_roots(
