@@ -42,6 +42,7 @@ __all__ = [
     "match",
     "sqdist",
     "nearest_sq",
+    "collapsed",
     "ACCURACY_FACTOR",
 ]
 
@@ -215,6 +216,18 @@ def nearest_sq(r: CArr, mirror: NDArray[np.bool_] | None = None) -> FArr:
     if mirror is not None and np.any(mirror):
         out = np.minimum(out, np.where(mirror[None, :], 4.0 * r.imag * r.imag, np.inf))
     return np.asarray(out)
+
+
+def collapsed(r: CArr, guess: CArr) -> NDArray[np.bool_]:
+    """Rows (M,) where two roots ``r`` converged onto one: ``|r_i - r_j| < 1e-3 |g_i - g_j|``
+    for some pair, ``g`` the guesses they started from."""
+    n = r.shape[1]
+    if n < 2:
+        return np.zeros(r.shape[0], bool)
+    iu = np.triu_indices(n, 1)
+    dr = np.abs(r[:, iu[0]] - r[:, iu[1]])
+    dg = np.abs(guess[:, iu[0]] - guess[:, iu[1]])
+    return np.asarray(np.any(dr < 1e-3 * dg, axis=1))
 
 
 def _conjugate_symmetric(f: CArr) -> bool:

@@ -39,6 +39,7 @@ from flexctl.rlocus.continuation import (
     ContinuationResult,
     RootProvider,
     Solved,
+    collapsed,
     continue_roots,
     nearest_sq,
 )
@@ -320,12 +321,7 @@ def _refine(eq: Eq, mirror: NDArray[np.bool_] | None = None) -> Any:
             lim = 1.002e-3 * (mv + np.max(mv, axis=1, keepdims=True))
             sus = np.flatnonzero(np.any(~(gap > lim), axis=1))  # NaN counts as suspect
         if n > 1 and sus.size:
-            rs, gs = r[sus], guess[sus]
-            dr = np.abs(rs[:, :, None] - rs[:, None, :])
-            dg = np.abs(gs[:, :, None] - gs[:, None, :])
-            iu = np.triu_indices(n, 1)
-            collapse = np.any(dr[:, iu[0], iu[1]] < 1e-3 * dg[:, iu[0], iu[1]], axis=1)
-            ok[sus] &= ~collapse
+            ok[sus] &= ~collapsed(r[sus], guess[sus])
         return Solved(r, _velocity(eq, r, dchi), acc, np.max(res, axis=1, initial=0.0), ok, gap)
 
     return refine

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from flexctl._validate import finite, one_of, positive
 from flexctl.errors import ParameterError
 from flexctl.rlocus.chareq import _taylor
-from flexctl.rlocus.continuation import RootProvider, Solved, continue_roots, match
+from flexctl.rlocus.continuation import RootProvider, Solved, collapsed, continue_roots, match
 from flexctl.rlocus.data import ParameterLocusData
 
 __all__ = ["parameter_locus"]
@@ -210,13 +210,7 @@ def parameter_locus(
             c = values(ps)
             c = c / c[:, :1]
             r, res = _poly_polish(c, guess)
-            ok = np.all(res <= 1e-11, axis=1)
-            n = r.shape[1]
-            if n > 1:
-                iu = np.triu_indices(n, 1)
-                dr = np.abs(r[:, iu[0]] - r[:, iu[1]])
-                dg = np.abs(guess[:, iu[0]] - guess[:, iu[1]])
-                ok &= ~np.any(dr < 1e-3 * dg, axis=1)
+            ok = np.all(res <= 1e-11, axis=1) & ~collapsed(r, guess)
             return Solved(r, None, _poly_accuracy(c, r), ok=ok)
 
         def residual(r: CArr, ps: FArr) -> FArr:
