@@ -286,3 +286,17 @@ def test_symmetric_and_full_continuations_agree_at_order_20() -> None:
     assert half.crossings == full.crossings
     assert half.gains[-1] == full.gains[-1]
     assert abs(half.gains.size - full.gains.size) <= 0.1 * full.gains.size
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="known failure (docs/rlocus.md, limitations): the end criterion for a double zero at "
+    "the origin next to a zero pair at +-0.062j drives the end gain to 4.9e21; from K ~ 1.7e10 "
+    "the roots lose accuracy and the point budget runs out",
+)
+def test_double_zero_at_origin_next_to_a_zero_pair() -> None:
+    # Found by hypothesis: zeros 0 (x4), +-0.062j; poles 0 (x2), +-1j, 2 (x3); gain 0.5.
+    d = root_locus_map(([0j] * 4 + [0.062j, -0.062j], [0j, 0j, 1j, -1j, 2, 2, 2], 0.5))
+    assert d.residual_max <= 1e-9
+    assert d.max_step_ratio <= 0.02 + 1e-12
