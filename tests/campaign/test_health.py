@@ -151,3 +151,49 @@ def test_a_finished_chunk_lost_before_it_is_fetched_is_waited_for_again() -> Non
     racing = _Future("finished", lost_after_wait=True)
     assert _finished_result(racing) is None
     assert racing.timeouts == [HEALTH_INTERVAL_S]
+
+
+def test_the_embedded_cluster_keeps_a_restarting_nanny_while_the_campaign_runs(
+        faulty: Any, tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A LocalCluster forgets a nanny whose worker is away from the scheduler Dask's
+    ``distributed.deploy.lost-worker-timeout`` (15 s by default) after a worker of its name
+    left: under load, restarts of a crashing worker took longer and the campaign ended with "no
+    Dask worker left" (seen: the nanny gone from ``cluster.workers``, with 120 s as well: the
+    check fell in a later restart). While the cluster lives the setting is a year, far beyond
+    any wait of the health check; afterwards it is restored."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    from flexctl.campaign.spec import parse_spec_text
+
+    key = "distributed.deploy.lost-worker-timeout"
+    before = dask.config.get(key)
+    seen: dict[str, Any] = {}
+
+    class _Cluster:
+        dashboard_link = ""
+
+        def close(self, timeout: float) -> None:
+            seen["closed_with"] = dask.config.get(key)
+
+    class _Fake:
+        def close(self, timeout: float) -> None:
+            pass
+
+    def make_client(scheduler: Any, workers: int, dashboard: Any) -> tuple[Any, Any]:
+        seen["at_start"] = dask.config.get(key)
+        return _Fake(), _Cluster()
+
+    def drive(client: Any, *args: Any) -> int:
+        seen["while_running"] = dask.config.get(key)
+        return 0
+
+    monkeypatch.setattr(execution, "_make_client", make_client)
+    monkeypatch.setattr(execution, "_drive", drive)
+    text = faulty.spec_text(runs=2, chunk=1)
+    execution.run_campaign(parse_spec_text(text), text, tmp_path / "c", workers=1,
+                           progress=False)
+    for when in ("at_start", "while_running", "closed_with"):
+        assert parse_timedelta(seen[when]) >= 365 * 86400, when
+    assert parse_timedelta(before) < RESTART_TIMEOUT_S  # Dask's default: the case mended
+    assert dask.config.get(key) == before

@@ -90,6 +90,8 @@ NO_WORKER_TIMEOUT_S = 30.0
 #: worker, a new Python process that imports NumPy, SciPy and flexctl (more than 30 s on a
 #: loaded machine). Then the wait is this long [s].
 RESTART_TIMEOUT_S = 120.0
+#: Dask's lost-worker timeout [s] while the embedded cluster lives: a year (see _restart_grace).
+_NEVER_FORGET_S = 365.0 * 86400.0
 #: How long [s] closing the client and the embedded cluster may take before they are abandoned.
 CLOSE_TIMEOUT_S = 5.0
 #: Error type stored for the runs of a chunk ended by ``campaign.chunk_time_limit_s``.
@@ -524,6 +526,27 @@ def _quiet_distributed() -> Iterator[None]:
             lg.setLevel(level)
 
 
+@contextlib.contextmanager
+def _restart_grace() -> Iterator[None]:
+    """Keep the embedded cluster from forgetting a nanny while the campaign runs.
+
+    A LocalCluster closes and forgets a nanny if, Dask's ``distributed.deploy.lost-worker-timeout``
+    (15 s) after a worker of that name left the scheduler, no worker of that name is there: a
+    check at one instant, whatever happened in between. A run that crashes its worker each time
+    is restarted by the nanny again and again; on a loaded machine a restart takes longer (seen
+    at load 6: four crashes in a 197 s run), the check fell in a later restart, the nanny was
+    gone, and the campaign ended with "no Dask worker left" instead of reporting the crashing
+    chunk. No fixed grace covers a series of restarts, so the setting is :data:`_NEVER_FORGET_S`
+    while the cluster lives (restored afterwards), and the campaign's own health check
+    (:class:`_Health`: :data:`RESTART_TIMEOUT_S` while a nanny runs, :data:`NO_WORKER_TIMEOUT_S`
+    once none does) decides when a cluster without workers is lost.
+    """
+    import dask
+
+    with dask.config.set({"distributed.deploy.lost-worker-timeout": _NEVER_FORGET_S}):
+        yield
+
+
 class _ClusterLost(FlexctlError):
     """The scheduler or every worker was lost."""
 
@@ -694,7 +717,7 @@ def run_campaign(
             done0 = 0
         executed = 0
         if pending:
-            with _quiet_distributed():
+            with _quiet_distributed(), _restart_grace():
                 client, cluster = _make_client(scheduler, workers, dash)
                 try:
                     if dash is not None and cluster is not None:
