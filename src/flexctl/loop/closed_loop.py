@@ -298,7 +298,7 @@ class _Loop:
         """The environment's body torque over cycle ``k`` [N m], (N, 3), at its midpoint."""
         t_mid = t_s + 0.5 * self.period_s
         if self.vprop is not None:
-            tq = self.vprop.output("torque_bias", t_mid)
+            tq = self._vout("torque_bias", 1, k, t_mid)
         else:
             tq = self.setup.torque_bias
         if self.env_srp is not None:
@@ -325,19 +325,38 @@ class _Loop:
         return InputProfile.unchecked(prof.length, u0, prof.cols, prof.amp, prof.start,
                                       prof.stop)
 
+    def _vout(self, name: str, kind: int, k: int, t_s: float) -> FloatArray:
+        """The varying plant's output ``name`` at ``t_s``, the instant of cycle ``k`` of kind
+        ``kind`` (0: its start ``k T`` in ticks, 1: its midpoint, 2: ``k * period_s``), from an
+        :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a chunk of cycles
+        evaluated at once, the same values as ``vprop.output``); another instant directly."""
+        tracks: dict[tuple[str, int], Any] = self.__dict__.setdefault("vtracks", {})
+        tr = tracks.get((name, kind))
+        if tr is None:
+            kk = np.arange(self.setup.scenario.n_cycles + 1, dtype=np.int64)
+            times = ((kk * self.period_ticks).astype(float) * self.tick_s if kind < 2
+                     else kk * self.period_s)
+            if kind == 1:
+                times = times + 0.5 * self.period_s
+            tr = self.vprop.track(name, times)
+            tracks[(name, kind)] = tr
+        if 0 <= k < tr.times.size and tr.times[k] == t_s:
+            return tr.at(k)  # type: ignore[no-any-return]
+        return self.vprop.output(name, t_s)  # type: ignore[no-any-return]
+
     def _pacc_varying(self, x: FloatArray, t_s: float) -> FloatArray:
         """The accelerometers from the varying plant's maps at ``t_s``."""
-        vp = self.vprop
-        pacc = vp.apply_output("pacc_from_x", x, t_s)
+        k = int(t_s / self.period_s + 0.5)
+        pacc = matmul_rows(x, self._vout("pacc_from_x", 0, k, t_s))
         if self.u_end is not None:
-            pacc = pacc + vp.apply_output("pacc_from_u", self.u_end, t_s)
+            pacc = pacc + matmul_rows(self.u_end, self._vout("pacc_from_u", 0, k, t_s))
         return np.asarray(pacc)
 
     def _momentum_varying(self, k: int, x: FloatArray, speed: FloatArray) -> FloatArray:
         """Body, appendage (with the turning appendages' spin) and wheel momentum [N m s]."""
         t = k * self.period_s
-        vp = self.vprop
-        return np.asarray(vp.apply_output("momentum_from_x", x, t) + vp.output("h_spin", t)
+        return np.asarray(matmul_rows(x, self._vout("momentum_from_x", 2, k, t))
+                          + self._vout("h_spin", 2, k, t)
                           + matmul_rows(speed, self.wheel_h))
 
     # ------------------------------------------------------------------------------ the cycle

@@ -56,6 +56,7 @@ from flexctl.sim.rowwise import matmul_rows
 
 __all__ = [
     "VaryingExactPropagator",
+    "OutputTrack",
     "node_spacing",
     "first_order_blocks",
     "grid_tables",
@@ -428,6 +429,11 @@ class VaryingExactPropagator(Propagator):
         self._out_memo[key] = out
         return out
 
+    def track(self, name: str, times_s: Any) -> OutputTrack:
+        """The output ``name`` at a fixed increasing sequence of times (a loop's cycle
+        instants), evaluated a chunk of times at a time (:class:`OutputTrack`)."""
+        return OutputTrack(self, name, times_s)
+
     def output(self, name: str, t_s: float) -> FloatArray:
         """The plant output matrix ``name`` (see ``VaryingLinearPlant.outputs``) at ``t_s``."""
         return self._output_local(name, t_s).copy()
@@ -672,6 +678,69 @@ class VaryingExactPropagator(Propagator):
             acc2[r] += amp[r, p] * (self._column(i, pw, T - float(start[r, p]), c, w)
                                     - self._column(i, pw, T - float(stop[r, p]), c, w))
         return out + acc2
+
+
+class OutputTrack:
+    """A plant output of a :class:`VaryingExactPropagator` at the times ``times_s[j]``.
+
+    ``at(j)`` is bit-identical to ``prop.output(name, times_s[j])`` (the same local
+    coefficients, the same powers of the local variable, each row its own ``gemv`` through
+    :func:`flexctl.sim.rowwise.matmul_rows`), but the matrices are computed for a *chunk* of
+    times at once: the times of the block of ``_CHUNK_PERIODS`` indices of ``j`` whose instants
+    lie in the sub-block of ``times_s[j]``. A chunk depends only on ``j`` and the times, not on
+    where a run starts or which rows it has. The matrices returned are read-only views.
+
+    Parameters
+    ----------
+    prop : VaryingExactPropagator
+    name : str
+        An output of the plant (``VaryingLinearPlant.outputs``).
+    times_s : array_like
+        Strictly increasing times [s].
+    """
+
+    def __init__(self, prop: VaryingExactPropagator, name: str, times_s: Any) -> None:
+        t = np.array(finite_array("times_s", times_s), dtype=float).reshape(-1)
+        if t.size > 1 and not bool(np.all(np.diff(t) > 0.0)):
+            raise ParameterError("times_s", "a sequence", "must be strictly increasing")
+        if prop.vplant.outputs is None:
+            raise ParameterError("output", name, "is not an output of this plant")
+        self.prop, self.name, self.times = prop, name, t
+        self.lo = self.hi = 0
+        self.mats: FloatArray = np.zeros((0,))
+
+    def at(self, j: int) -> FloatArray:
+        """The output at ``times_s[j]``."""
+        if not self.lo <= j < self.hi:
+            self._fill(j)
+        return self.mats[j - self.lo]  # type: ignore[no-any-return]
+
+    def _fill(self, j: int) -> None:
+        prop = self.prop
+        j_lo = (j // _CHUNK_PERIODS) * _CHUNK_PERIODS
+        t = self.times[j_lo: j_lo + _CHUNK_PERIODS]
+        # _locate_local on every time (the same float operations)
+        s_ = t / prop.delta
+        ii = np.floor(s_)
+        z = (s_ - ii) * _SUB_BLOCKS
+        bb = np.minimum(z.astype(np.int64), _SUB_BLOCKS - 1)
+        r = j - j_lo
+        i, b = int(ii[r]), int(bb[r])
+        idx = np.flatnonzero((ii == ii[r]) & (bb == b))  # contiguous: the times increase
+        name = self.name
+        if name not in prop.node(i).outputs:
+            raise ParameterError("output", name, "is not an output of this plant")
+        d = prop._local(i, b, ("out", name), lambda nd: nd.outputs[name])
+        k = d.shape[0]
+        vs = z[idx] - bb[idx] - 0.5
+        P = np.empty((idx.size, k))
+        P[:, 0] = 1.0
+        for q in range(1, k):  # as _powers: v^q = v^(q-1) * v
+            P[:, q] = P[:, q - 1] * vs
+        mats = matmul_rows(P, d.reshape(k, -1)).reshape((idx.size, *d.shape[1:]))
+        mats.setflags(write=False)
+        self.lo, self.hi = j_lo + int(idx[0]), j_lo + int(idx[-1]) + 1
+        self.mats = mats
 
 
 def _vandermonde_inverse(nodes: list[Fraction]) -> FloatArray:
