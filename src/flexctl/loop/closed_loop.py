@@ -302,8 +302,10 @@ class _Loop:
         else:
             tq = self.setup.torque_bias
         if self.env_srp is not None:
-            tq = tq + self.env_srp[k]
-        out = np.tile(tq, (self.n, 1))
+            tq = tq + self.env_srp[k]  # a new array: one run takes it as its row
+            out = tq.reshape(1, 3) if self.n == 1 else np.tile(tq, (self.n, 1))
+        else:
+            out = np.tile(tq, (self.n, 1))
         if self.env_wheel_n and not self.wheels_zero:
             # -omega_r x h_w with omega_r = (0, -n, 0): (n h_3, 0, -n h_1)
             speed = np.array((self.speed1,)) if self.one else self.wheel_speed
@@ -316,12 +318,17 @@ class _Loop:
     def _with_env(self, prof: InputProfile, tq: FloatArray, apply: bool) -> InputProfile:
         """The cycle's input ``prof`` with the environment's torque ``tq`` (N, 3) held over
         the whole cycle (in ``u0``; also in the input at the cycle's end)."""
+        nt = self.nt  # the torque columns: nt, nt + 1, nt + 2 (the last three)
         u0 = np.array(prof.u0, dtype=float)
-        u0[:, self.torque_cols] += tq
+        u0[:, nt:] += tq
         if apply:
-            env_u = np.zeros((self.n, self.n_inputs))
-            env_u[:, self.torque_cols] = tq
-            self.u_end = env_u if self.u_end is None else self.u_end + env_u
+            if self.u_end is None:
+                env_u = np.zeros((self.n, self.n_inputs))
+                env_u[:, nt:] = tq
+            else:  # u_end + [0, tq] (+ 0.0: the sum's zeros)
+                env_u = self.u_end + 0.0
+                env_u[:, nt:] += tq
+            self.u_end = env_u
         return InputProfile.unchecked(prof.length, u0, prof.cols, prof.amp, prof.start,
                                       prof.stop)
 
