@@ -560,16 +560,17 @@ class VaryingExactPropagator(Propagator):
         g = self.grid_ticks
         kg = int(round(length / g))
         w_s = w_ticks * self.clock.tick_s
-        c3 = self._grid_column_coefficients(i, kg, col, w_ticks)  # (k, 3, n)
         if kg * g == length:
             tab = self._coef[i]
             comb = tab.get(("Gw", kg, col, w_ticks))
             if comb is None:
+                c3 = self._grid_column_coefficients(i, kg, col, w_ticks)  # (k, 3, n)
                 comb = np.ascontiguousarray(c3[:, 0] + c3[:, 2]
                                             + (0.5 * w_s - kg * self.h_s) * c3[:, 1])
                 tab[("Gw", kg, col, w_ticks)] = comb
             hit = pw @ comb
         else:
+            c3 = self._grid_column_coefficients(i, kg, col, w_ticks)
             hit = self._offgrid(pw, c3[:, 0], c3[:, 1], c3[:, 2], i, kg, length, col, w_s)
         self._cycle_cols[key] = hit
         return hit
@@ -662,11 +663,15 @@ class VaryingExactPropagator(Propagator):
             if not live:
                 return out
             acc = np.zeros(self.n)
+            cols1, amp1 = profile.cols.tolist(), profile.amp[0].tolist()
+            start1, stop1 = profile.start[0].tolist(), profile.stop[0].tolist()
+            column = self._column
             for p in live:
-                c = int(profile.cols[p])
-                s, e = float(profile.start[0, p]), float(profile.stop[0, p])
-                acc += profile.amp[0, p] * (self._column(i, pw, T - s, c, w)
-                                            - self._column(i, pw, T - e, c, w))
+                c, s, e = cols1[p], start1[p], stop1[p]
+                if e == T:  # on to the end: G(0) is exactly 0, G(T - s) - 0 is G(T - s)
+                    acc += amp1[p] * column(i, pw, T - s, c, w)
+                else:
+                    acc += amp1[p] * (column(i, pw, T - s, c, w) - column(i, pw, T - e, c, w))
             return out + acc
         cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
         rows, ps = np.nonzero((stop != start) & (amp != 0.0))
