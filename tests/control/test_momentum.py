@@ -153,6 +153,39 @@ def test_hysteresis_sign_and_feedforward():
     assert cmds.thruster_torque_nm[0, 0] == -0.05
 
 
+def test_one_run_rules_are_the_batch_rows():
+    """The one-row path of step (floats) against the array path (a batch of 8 rows): the
+    commands and flags of every row bit-identical to that row stepped alone, over a random walk
+    of the momentum across the thresholds (both signs, both feedforward settings)."""
+    rng = np.random.default_rng(3)
+    rules = MomentumManagement(threshold_nms=[1.0, 2.0, 1.0], release_nms=0.5,
+                               unload_torque_nm=[0.05, 0.04, 0.03])
+    axes = np.eye(3)
+    J = 0.0164
+    for ff in (True, False):
+        mm = MomentumManager(_Inner(), dataclasses.replace(rules, feedforward=ff), axes, J)
+        h = rng.uniform(-2.5, 2.5, size=(8, 3))
+        st_b = mm.initial_state(8)
+        st_1 = [mm.initial_state(1) for _ in range(8)]
+        seen = set()
+        for i in range(60):
+            h = h + rng.normal(0.0, 0.4, size=h.shape)
+            if i % 10 == 9:  # exactly at the release level (an active axis keeps going)
+                h = np.where(h > 0.0, 0.5, -0.5)
+            z = np.zeros((8, 3))
+            meas = Measurements(t_s=0.0, attitude_rad=z, rate_rad_s=z, command_rad=z,
+                                wheel_speed_rad_s=(h / J) @ axes, command_rate_rad_s=z)
+            cmds, st_b = mm.step(st_b, meas)
+            for r in range(8):
+                m1, _ = _meas(h[r], J)
+                c1, st_1[r] = mm.step(st_1[r], m1)
+                assert st_1[r][1].tolist() == st_b[1][r: r + 1].tolist()
+                assert c1.thruster_torque_nm.tobytes() == cmds.thruster_torque_nm[r].tobytes()
+                assert c1.wheel_torque_nm.tobytes() == cmds.wheel_torque_nm[r].tobytes()
+                seen.update(zip(np.sign(h[r]).tolist(), st_1[r][1][0].tolist(), strict=True))
+        assert {(1.0, True), (-1.0, True), (1.0, False), (-1.0, False)} <= seen
+
+
 def test_stored_momentum_of_the_ets6_pyramid():
     setup = make_setup(ets6_description())
     wh = setup.wheels

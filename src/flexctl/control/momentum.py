@@ -190,6 +190,8 @@ class MomentumManager:
                                  "must command wheel_torque_nm")
         r = self.rules
         h = stored_momentum(meas.wheel_speed_rad_s, self.spin_axes, self.wheel_inertia)
+        if h.shape[0] == 1:  # one run: the same rules on its floats
+            return self._step_one_row(cmds, inner_new, h, active)
         mag = np.abs(h)
         # hysteresis: start above the threshold, keep going until below the release level
         active = (mag > r.threshold_nms) | (active & (mag >= r.release_nms))
@@ -197,3 +199,21 @@ class MomentumManager:
         wheel = cmds.wheel_torque_nm - unload if r.feedforward else cmds.wheel_torque_nm
         thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
         return Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel), (inner_new, active)
+
+    def _step_one_row(self, cmds: Commands, inner_new: Any, h: Array,
+                      active: NDArray[np.bool_]) -> tuple[Commands, tuple[Any, NDArray[np.bool_]]]:
+        """:meth:`step`'s rules on one run's floats (the same operations: ``-sign(h) u`` is
+        ``-u`` or ``u``, ``h`` being non-zero on an active axis)."""
+        r = self.rules
+        hs = h.tolist()[0]
+        was = active.tolist()[0]
+        thr_l, rel_l, u_l = (r.threshold_nms.tolist(), r.release_nms.tolist(),
+                             r.unload_torque_nm.tolist())
+        now = [abs(hi) > t or (a and abs(hi) >= rl)
+               for hi, t, rl, a in zip(hs, thr_l, rel_l, was, strict=True)]
+        unload = np.array(([(-u if hi > 0.0 else u) if on else 0.0
+                            for hi, u, on in zip(hs, u_l, now, strict=True)],))
+        wheel = cmds.wheel_torque_nm - unload if r.feedforward else cmds.wheel_torque_nm
+        thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
+        return (Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel),
+                (inner_new, np.array((now,), dtype=bool)))

@@ -308,9 +308,12 @@ class _Loop:
             out = np.tile(tq, (self.n, 1))
         if self.env_wheel_n and not self.wheels_zero:
             # -omega_r x h_w with omega_r = (0, -n, 0): (n h_3, 0, -n h_1)
-            speed = np.array((self.speed1,)) if self.one else self.wheel_speed
-            h = matmul_rows(speed, self.wheel_h)
             nn = self.env_wheel_n
+            if self.one:  # the same float operations on the row
+                h1 = (np.array((self.speed1,)) @ self.wheel_h).tolist()[0]
+                o = out.tolist()[0]
+                return np.array(((o[0] + nn * h1[2], o[1], o[2] - nn * h1[0]),))
+            h = matmul_rows(self.wheel_speed, self.wheel_h)
             out[:, 0] += nn * h[:, 2]
             out[:, 2] -= nn * h[:, 0]
         return out
