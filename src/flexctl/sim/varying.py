@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from flexctl._validate import finite_array, positive
 from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
-from flexctl.sim.integrators import Propagator, _live_pulses
+from flexctl.sim.integrators import Propagator
 from flexctl.sim.plant import VaryingLinearPlant
 from flexctl.sim.profile import InputProfile
 from flexctl.sim.rowwise import matmul_rows
@@ -658,13 +658,15 @@ class VaryingExactPropagator(Propagator):
         i, pw = self._locate(t_m)
         self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
         T = float(w)
-        if N == 1:
-            live = _live_pulses(profile)
+        if N == 1:  # the pulses that act (_live_pulses), on floats
+            amp1 = profile.amp[0].tolist()
+            start1, stop1 = profile.start[0].tolist(), profile.stop[0].tolist()
+            live = [p for p, (a, s, e) in enumerate(zip(amp1, start1, stop1, strict=True))
+                    if e != s and a != 0.0]
             if not live:
                 return out
             acc = np.zeros(self.n)
-            cols1, amp1 = profile.cols.tolist(), profile.amp[0].tolist()
-            start1, stop1 = profile.start[0].tolist(), profile.stop[0].tolist()
+            cols1 = profile.cols.tolist()
             column = self._column
             for p in live:
                 c, s, e = cols1[p], start1[p], stop1[p]
