@@ -365,9 +365,10 @@ class _Loop:
     def _momentum_varying(self, k: int, x: FloatArray, speed: FloatArray) -> FloatArray:
         """Body, appendage (with the turning appendages' spin) and wheel momentum [N m s]."""
         t = k * self.period_s
-        return np.asarray(matmul_rows(x, self._vout("momentum_from_x", 2, k, t))
-                          + self._vout("h_spin", 2, k, t)
-                          + matmul_rows(speed, self.wheel_h))
+        h = matmul_rows(x, self._vout("momentum_from_x", 2, k, t)) + self._vout("h_spin", 2, k, t)
+        if self.wheels_zero:  # the wheels at rest: their momentum is zero
+            return np.asarray(h)
+        return np.asarray(h + matmul_rows(speed, self.wheel_h))
 
     # ------------------------------------------------------------------------------ the cycle
     def __call__(self, t_ticks: int, x: FloatArray) -> InputProfile:
