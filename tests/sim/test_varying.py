@@ -428,6 +428,41 @@ def test_outputs_are_interpolated_like_the_maps(ets6):
         prop.output("nope", t)
 
 
+def test_an_output_track_is_output_at_each_time_bit_for_bit(ets6):
+    """OutputTrack (a chunk of instants at a time) against prop.output at every instant, on a
+    fresh propagator: bit-identical over 1 500 s of 0.25 s cycles (8 sub-blocks, 12 chunks),
+    whatever index the track is first read at and in any order; a polynomial output (t) is
+    reproduced."""
+    desc, thr = ets6["desc"], ets6["thr"]
+    rate = TURN
+
+    def sp_at(t):
+        return build_plant(assemble(desc, math.pi + rate * t), thr)
+
+    def plant():
+        return VaryingLinearPlant(lambda t: (sp_at(t).plant.A, sp_at(t).plant.B), 40, 9,
+                                  node_spacing([rate]), outputs=lambda t: {
+                                      "pacc_from_x": sp_at(t).pacc_from_x, "bias": np.ones(3) * t})
+
+    times = (np.arange(6001) * PERIOD).astype(float) * 1e-6 + 1_300.0  # across a node interval
+    ref = Exact().prepare(plant(), TickClock())
+    prop = Exact().prepare(plant(), TickClock())
+    for name in ("pacc_from_x", "bias"):
+        want = [ref.output(name, float(t)) for t in times]
+        tr = prop.track(name, times)
+        order = [3_000, *range(6001), 10, 5_999, 1]  # mid-chunk first, then in and out of order
+        for j in order:
+            got = tr.at(j)
+            assert got.tobytes() == want[j].tobytes(), (name, j)
+            assert not got.flags.writeable
+    bias = prop.track("bias", times)
+    assert np.allclose([bias.at(j)[0] for j in range(0, 6001, 500)], times[::500], rtol=1e-13)
+    with pytest.raises(ParameterError, match="times_s"):
+        prop.track("bias", times[::-1])
+    with pytest.raises(ParameterError, match="output"):
+        prop.track("nope", times).at(0)
+
+
 # ------------------------------------------------------------------------------ bad input
 def test_bad_plants_are_refused_naming_the_field():
     A, B = np.zeros((2, 2)), np.zeros((2, 1))
