@@ -456,6 +456,8 @@ def test_an_output_track_is_output_at_each_time_bit_for_bit(ets6):
             assert got.tobytes() == want[j].tobytes(), (name, j)
             assert not got.flags.writeable
     bias = prop.track("bias", times)
+    assert bias.at_time(7, float(times[7])).tobytes() == bias.at(7).tobytes()
+    assert bias.at_time(7, float(times[8])) is None and bias.at_time(6001, 0.0) is None
     assert np.allclose([bias.at(j)[0] for j in range(0, 6001, 500)], times[::500], rtol=1e-13)
     with pytest.raises(ParameterError, match="times_s"):
         prop.track("bias", times[::-1])

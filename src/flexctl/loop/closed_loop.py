@@ -337,11 +337,12 @@ class _Loop:
 
     def _vout(self, name: str, kind: int, k: int, t_s: float) -> FloatArray:
         """The varying plant's output ``name`` at ``t_s``, the instant of cycle ``k`` of kind
-        ``kind`` (0: its start ``k T`` in ticks, 1: its midpoint, 2: ``k * period_s``), from an
-        :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a chunk of cycles
-        evaluated at once, the same values as ``vprop.output``); another instant directly."""
-        tracks: dict[tuple[str, int], Any] = self.__dict__.setdefault("vtracks", {})
-        tr = tracks.get((name, kind))
+        ``kind`` (0: its start ``k T`` in ticks, 1: its midpoint, 2: ``k * period_s``; one kind
+        per name), from an :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a
+        chunk of cycles evaluated at once, the same values as ``vprop.output``); another
+        instant directly."""
+        tracks: dict[str, Any] = self.__dict__.setdefault("vtracks", {})
+        tr = tracks.get(name)
         if tr is None:
             kk = np.arange(self.setup.scenario.n_cycles + 1, dtype=np.int64)
             times = ((kk * self.period_ticks).astype(float) * self.tick_s if kind < 2
@@ -349,10 +350,9 @@ class _Loop:
             if kind == 1:
                 times = times + 0.5 * self.period_s
             tr = self.vprop.track(name, times)
-            tracks[(name, kind)] = tr
-        if 0 <= k < tr.times.size and tr.times[k] == t_s:
-            return tr.at(k)  # type: ignore[no-any-return]
-        return self.vprop.output(name, t_s)  # type: ignore[no-any-return]
+            tracks[name] = tr
+        out = tr.at_time(k, t_s)
+        return self.vprop.output(name, t_s) if out is None else out  # type: ignore[no-any-return]
 
     def _pacc_varying(self, x: FloatArray, t_s: float) -> FloatArray:
         """The accelerometers from the varying plant's maps at ``t_s``."""

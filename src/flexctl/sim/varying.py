@@ -715,12 +715,23 @@ class OutputTrack:
         self.prop, self.name, self.times = prop, name, t
         self.lo = self.hi = 0
         self.mats: FloatArray = np.zeros((0,))
+        self.tlist: list[float] = []  # the chunk's times
 
     def at(self, j: int) -> FloatArray:
         """The output at ``times_s[j]``."""
         if not self.lo <= j < self.hi:
             self._fill(j)
         return self.mats[j - self.lo]  # type: ignore[no-any-return]
+
+    def at_time(self, j: int, t_s: float) -> FloatArray | None:
+        """The output at ``times_s[j]`` if that is ``t_s`` (else None: not an instant of the
+        track, or ``j`` out of its range)."""
+        if not self.lo <= j < self.hi:
+            if not 0 <= j < self.times.size:
+                return None
+            self._fill(j)
+        r = j - self.lo
+        return self.mats[r] if self.tlist[r] == t_s else None  # type: ignore[no-any-return]
 
     def _fill(self, j: int) -> None:
         prop = self.prop
@@ -748,6 +759,7 @@ class OutputTrack:
         mats.setflags(write=False)
         self.lo, self.hi = j_lo + int(idx[0]), j_lo + int(idx[-1]) + 1
         self.mats = mats
+        self.tlist = t[idx].tolist()
 
 
 def _vandermonde_inverse(nodes: list[Fraction]) -> FloatArray:
