@@ -640,6 +640,15 @@ class VaryingExactPropagator(Propagator):
             out.append(np.asarray(np.tensordot(pw, c, axes=1)))
         return tuple(out)
 
+    def _pulse_point(self, t0_ticks: int, w: int) -> tuple[int, FloatArray]:
+        """The interval and powers of the period's midpoint for its pulse columns (a new
+        cycle for :meth:`_column`'s cache; the interval's coefficient table made)."""
+        self._cycle_cols = {}
+        self._cycle_mats = None
+        i, pw = self._locate((t0_ticks + 0.5 * w) * self.clock.tick_s)
+        self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
+        return i, pw
+
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         """States at the end of ``profile`` (see the module docstring)."""
         w = int(profile.length)
@@ -651,12 +660,7 @@ class VaryingExactPropagator(Propagator):
             out = out + matmul_rows(u0, mt[n:])
         if profile.cols.shape[0] == 0:
             return out
-        t_m = (t0_ticks + 0.5 * w) * self.clock.tick_s
         N = x.shape[0]
-        self._cycle_cols = {}
-        self._cycle_mats = None
-        i, pw = self._locate(t_m)
-        self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
         T = float(w)
         if N == 1:  # the pulses that act (_live_pulses), on floats
             amp1 = profile.amp[0].tolist()
@@ -665,6 +669,7 @@ class VaryingExactPropagator(Propagator):
                     if e != s and a != 0.0]
             if not live:
                 return out
+            i, pw = self._pulse_point(t0_ticks, w)
             acc = np.zeros(self.n)
             cols1 = profile.cols.tolist()
             column = self._column
@@ -679,6 +684,7 @@ class VaryingExactPropagator(Propagator):
         rows, ps = np.nonzero((stop != start) & (amp != 0.0))
         if not rows.size:
             return out
+        i, pw = self._pulse_point(t0_ticks, w)
         acc2 = np.zeros_like(out)
         for r, p in zip(rows.tolist(), ps.tolist(), strict=True):
             c = int(cols[p])
