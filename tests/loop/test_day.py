@@ -94,6 +94,42 @@ def test_continuous_loop_matches_solve_ivp_replay_within_the_derived_bound(desc)
     assert np.max(np.abs(np.radians(per_cycle["roll_deg"]) - ref[:, 3])) > 10 * np.max(err)
 
 
+@pytest.mark.parametrize("mode, environment", [
+    ("pd", True), ("pd-wheel", True), ("wheel", True), ("pd", False),
+    ("pd-wheel", False)])
+def test_the_fused_varying_path_is_the_general_path_bit_for_bit(desc, mode, environment):
+    """One run on the continuous time-varying plant: the fused path (``_run_one_varying``:
+    ``cycle_one`` and ``propagate_pulses_one``) against the general one (``fused=False``:
+    ``simulate`` with ``cycle``), byte for byte: the day preset's first 120 s (the first step,
+    thrusters firing, the environment's input, momentum management in the wheel modes) and,
+    without ``[environment]``, the continuous drive alone (the cycles whose input is only
+    pulses); a batch of two seeds: each row the run alone, and a rerun the same."""
+    if environment:
+        sc = preset_scenario("day").replace(duration_s=120.0)
+    else:
+        sc = Scenario(duration_s=120.0, paddle_rate_deg_per_day=360.0,
+                      drive_model="continuous")
+    setup = make_setup(desc, sc)
+    assert setup.varying is not None and (setup.environment is not None) == environment
+    tel = _run(setup, mode)
+    fused = tel.data
+    general = _run(setup, mode, fused=False).data
+    assert fused.tobytes() == general.tobytes()
+    counts = [c.startswith("thruster_counts_") for c in tel.columns]
+    if mode_actuator(mode) == "wheels":
+        wheels = [c.startswith("wheel_speed_rpm_") for c in tel.columns]
+        assert np.count_nonzero(fused[:, 0, wheels]) > 0  # the wheels turned
+    else:
+        assert np.count_nonzero(fused[:, 0, counts]) > 0  # thrusters fired
+    if mode == "pd" and environment:
+        batch = _run(setup, mode, seeds=[sc.seed, sc.seed + 1]).data
+        other = run_closed_loop(setup, make_controller(mode, setup),
+                                make_integrator("exact", sc), seeds=[sc.seed + 1]).data
+        assert batch[:, :1].tobytes() == fused.tobytes()
+        assert batch[:, 1:].tobytes() == other.tobytes()
+        assert _run(setup, mode).data.tobytes() == fused.tobytes()
+
+
 def _input_map(setup):
     """Generalised forces per unit input: thrusters (force, torque) then the body torque."""
     from flexctl.actuators.thrusters import unit_force_matrix, unit_torque_matrix

@@ -88,6 +88,7 @@ from flexctl.loop.telemetry import Telemetry, TelemetryLayout
 from flexctl.sim import Exact, InputProfile, SimState, simulate
 from flexctl.sim.integrators import ExactPropagator, Integrator
 from flexctl.sim.rowwise import matmul_rows
+from flexctl.sim.varying import VaryingExactPropagator
 
 __all__ = ["run_closed_loop", "telemetry_layout", "MAX_ATTITUDE_DEG", "MAX_RATE_DEG_S"]
 
@@ -1169,6 +1170,31 @@ def _run_one(loop: _Loop, prop: ExactPropagator, x: FloatArray, n_cycles: int,
         cycle(t, x, row, False)  # final sample and log
 
 
+def _run_one_varying(loop: _Loop, prop: VaryingExactPropagator, x: FloatArray, n_cycles: int,
+                     progress: Callable[[int, int], None] | None) -> None:
+    """The cycles of a single run on the continuous time-varying plant (``Exact``) on the fused
+    path: :meth:`_Loop.cycle_one` and the varying propagation in one loop (what
+    :func:`flexctl.sim.simulate` does with :meth:`_Loop.cycle`, the same operations); a cycle
+    whose only input is pulses is propagated from them directly
+    (:meth:`VaryingExactPropagator.propagate_pulses_one`), the others from their profile."""
+    T = loop.period_ticks
+    cycle, propagate, pulses_one = loop.cycle_one, prop.propagate, prop.propagate_pulses_one
+    row = x.tolist()[0]
+    t = 0
+    with threadpool_limits(limits=1, user_api="blas"):  # as simulate
+        for k in range(n_cycles):
+            inp = cycle(t, x, row, True)
+            x = pulses_one(x, t, T, inp) if type(inp) is list else propagate(x, inp, t)
+            t += T
+            row = x.tolist()[0]
+            if not math.isfinite(sum(row)):  # NaN/inf anywhere shows
+                raise ParameterError("simulation", float(t * loop.tick_s),
+                                     "state became non-finite")
+            if progress is not None:
+                progress(k + 1, n_cycles)
+        cycle(t, x, row, False)  # final sample and log
+
+
 def run_closed_loop(
     setup: LoopSetup,
     controller: Controller,
@@ -1252,6 +1278,11 @@ def run_closed_loop(
         prop = integrator.prepare(plant, clock)
         if isinstance(integrator, Exact):
             loop.vprop = prop  # one node table for the propagation and the outputs
+        if (fused and loop.one and isinstance(prop, VaryingExactPropagator)
+                and not dynamics_log and not capture_inputs):
+            _run_one_varying(loop, prop, x0, sc.n_cycles, progress)
+            loop.flush()
+            return tel
         state = SimState(0, x0, prop)
     res = simulate(
         plant, integrator, None if state is not None else x0,

@@ -649,6 +649,33 @@ class VaryingExactPropagator(Propagator):
         self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
         return i, pw
 
+    def propagate_pulses_one(self, x: FloatArray, t0_ticks: int, w_ticks: int,
+                             pulses: list[tuple[float, int, float, float]]) -> FloatArray:
+        """One run (``x`` (1, n)) over the period ``[t0, t0 + w)`` whose input is only the
+        pulses ``(amp, col, start, stop)`` [ticks from the period start] (zero elsewhere):
+        :meth:`propagate` of that profile, the same operations (a closed loop holding its pulses
+        as floats calls this instead of building the profile)."""
+        out = matmul_rows(x, self._period_map(t0_ticks, w_ticks)[: self.n])
+        return self._add_pulses_one(out, t0_ticks, w_ticks, pulses)
+
+    def _add_pulses_one(self, out: FloatArray, t0_ticks: int, w: int,
+                        pulses: Any) -> FloatArray:
+        """``out`` (1, n) plus the pulses ``(amp, col, start, stop)`` that act (non-zero width
+        and amplitude), summed in their order (the one-run superposition of propagate)."""
+        live = [(a, c, s, e) for a, c, s, e in pulses if e != s and a != 0.0]
+        if not live:
+            return out
+        i, pw = self._pulse_point(t0_ticks, w)
+        T = float(w)
+        acc = np.zeros(self.n)
+        column = self._column
+        for a, c, s, e in live:
+            if e == T:  # on to the end: G(0) is exactly 0, G(T - s) - 0 is G(T - s)
+                acc += a * column(i, pw, T - s, c, w)
+            else:
+                acc += a * (column(i, pw, T - s, c, w) - column(i, pw, T - e, c, w))
+        return out + acc
+
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         """States at the end of ``profile`` (see the module docstring)."""
         w = int(profile.length)
@@ -662,24 +689,10 @@ class VaryingExactPropagator(Propagator):
             return out
         N = x.shape[0]
         T = float(w)
-        if N == 1:  # the pulses that act (_live_pulses), on floats
-            amp1 = profile.amp[0].tolist()
-            start1, stop1 = profile.start[0].tolist(), profile.stop[0].tolist()
-            live = [p for p, (a, s, e) in enumerate(zip(amp1, start1, stop1, strict=True))
-                    if e != s and a != 0.0]
-            if not live:
-                return out
-            i, pw = self._pulse_point(t0_ticks, w)
-            acc = np.zeros(self.n)
-            cols1 = profile.cols.tolist()
-            column = self._column
-            for p in live:
-                c, s, e = cols1[p], start1[p], stop1[p]
-                if e == T:  # on to the end: G(0) is exactly 0, G(T - s) - 0 is G(T - s)
-                    acc += amp1[p] * column(i, pw, T - s, c, w)
-                else:
-                    acc += amp1[p] * (column(i, pw, T - s, c, w) - column(i, pw, T - e, c, w))
-            return out + acc
+        if N == 1:  # the pulses on floats
+            return self._add_pulses_one(out, t0_ticks, w, zip(
+                profile.amp[0].tolist(), profile.cols.tolist(), profile.start[0].tolist(),
+                profile.stop[0].tolist(), strict=True))
         cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
         rows, ps = np.nonzero((stop != start) & (amp != 0.0))
         if not rows.size:
