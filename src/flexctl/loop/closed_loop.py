@@ -353,7 +353,7 @@ class _Loop:
             tr = self.vprop.track(name, times)
             tracks[name] = tr
         out = tr.at_time(k, t_s)
-        return self.vprop.output(name, t_s) if out is None else out  # type: ignore[no-any-return]
+        return self.vprop.output(name, t_s) if out is None else out
 
     def _pacc_varying(self, x: FloatArray, t_s: float) -> FloatArray:
         """The accelerometers from the varying plant's maps at ``t_s``."""

@@ -740,7 +740,7 @@ class OutputTrack:
         """The output at ``times_s[j]``."""
         if not self.lo <= j < self.hi:
             self._fill(j)
-        return self.mats[j - self.lo]  # type: ignore[no-any-return]
+        return self.mats[j - self.lo]
 
     def at_time(self, j: int, t_s: float) -> FloatArray | None:
         """The output at ``times_s[j]`` if that is ``t_s`` (else None: not an instant of the
@@ -750,7 +750,7 @@ class OutputTrack:
                 return None
             self._fill(j)
         r = j - self.lo
-        return self.mats[r] if self.tlist[r] == t_s else None  # type: ignore[no-any-return]
+        return self.mats[r] if self.tlist[r] == t_s else None
 
     def _fill(self, j: int) -> None:
         prop = self.prop
