@@ -88,6 +88,7 @@ from flexctl.loop.telemetry import Telemetry, TelemetryLayout
 from flexctl.sim import Exact, InputProfile, SimState, simulate
 from flexctl.sim.integrators import ExactPropagator, Integrator
 from flexctl.sim.rowwise import matmul_rows
+from flexctl.sim.varying import VaryingExactPropagator
 
 __all__ = ["run_closed_loop", "telemetry_layout", "MAX_ATTITUDE_DEG", "MAX_RATE_DEG_S"]
 
@@ -298,17 +299,22 @@ class _Loop:
         """The environment's body torque over cycle ``k`` [N m], (N, 3), at its midpoint."""
         t_mid = t_s + 0.5 * self.period_s
         if self.vprop is not None:
-            tq = self.vprop.output("torque_bias", t_mid)
+            tq = self._vout("torque_bias", 1, k, t_mid)
         else:
             tq = self.setup.torque_bias
         if self.env_srp is not None:
-            tq = tq + self.env_srp[k]
-        out = np.tile(tq, (self.n, 1))
+            tq = tq + self.env_srp[k]  # a new array: one run takes it as its row
+            out = tq.reshape(1, 3) if self.n == 1 else np.tile(tq, (self.n, 1))
+        else:
+            out = np.tile(tq, (self.n, 1))
         if self.env_wheel_n and not self.wheels_zero:
             # -omega_r x h_w with omega_r = (0, -n, 0): (n h_3, 0, -n h_1)
-            speed = np.array((self.speed1,)) if self.one else self.wheel_speed
-            h = matmul_rows(speed, self.wheel_h)
             nn = self.env_wheel_n
+            if self.one:  # the same float operations on the row
+                h1 = (np.array((self.speed1,)) @ self.wheel_h).tolist()[0]
+                o = out.tolist()[0]
+                return np.array(((o[0] + nn * h1[2], o[1], o[2] - nn * h1[0]),))
+            h = matmul_rows(self.wheel_speed, self.wheel_h)
             out[:, 0] += nn * h[:, 2]
             out[:, 2] -= nn * h[:, 0]
         return out
@@ -316,29 +322,54 @@ class _Loop:
     def _with_env(self, prof: InputProfile, tq: FloatArray, apply: bool) -> InputProfile:
         """The cycle's input ``prof`` with the environment's torque ``tq`` (N, 3) held over
         the whole cycle (in ``u0``; also in the input at the cycle's end)."""
+        nt = self.nt  # the torque columns: nt, nt + 1, nt + 2 (the last three)
         u0 = np.array(prof.u0, dtype=float)
-        u0[:, self.torque_cols] += tq
+        u0[:, nt:] += tq
         if apply:
-            env_u = np.zeros((self.n, self.n_inputs))
-            env_u[:, self.torque_cols] = tq
-            self.u_end = env_u if self.u_end is None else self.u_end + env_u
+            if self.u_end is None:
+                env_u = np.zeros((self.n, self.n_inputs))
+                env_u[:, nt:] = tq
+            else:  # u_end + [0, tq] (+ 0.0: the sum's zeros)
+                env_u = self.u_end + 0.0
+                env_u[:, nt:] += tq
+            self.u_end = env_u
         return InputProfile.unchecked(prof.length, u0, prof.cols, prof.amp, prof.start,
                                       prof.stop)
 
+    def _vout(self, name: str, kind: int, k: int, t_s: float) -> FloatArray:
+        """The varying plant's output ``name`` at ``t_s``, the instant of cycle ``k`` of kind
+        ``kind`` (0: its start ``k T`` in ticks, 1: its midpoint, 2: ``k * period_s``; one kind
+        per name), from an :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a
+        chunk of cycles evaluated at once, the same values as ``vprop.output``); another
+        instant directly."""
+        tracks: dict[str, Any] = self.__dict__.setdefault("vtracks", {})
+        tr = tracks.get(name)
+        if tr is None:
+            kk = np.arange(self.setup.scenario.n_cycles + 1, dtype=np.int64)
+            times = ((kk * self.period_ticks).astype(float) * self.tick_s if kind < 2
+                     else kk * self.period_s)
+            if kind == 1:
+                times = times + 0.5 * self.period_s
+            tr = self.vprop.track(name, times)
+            tracks[name] = tr
+        out = tr.at_time(k, t_s)
+        return self.vprop.output(name, t_s) if out is None else out
+
     def _pacc_varying(self, x: FloatArray, t_s: float) -> FloatArray:
         """The accelerometers from the varying plant's maps at ``t_s``."""
-        vp = self.vprop
-        pacc = vp.apply_output("pacc_from_x", x, t_s)
+        k = int(t_s / self.period_s + 0.5)
+        pacc = matmul_rows(x, self._vout("pacc_from_x", 0, k, t_s))
         if self.u_end is not None:
-            pacc = pacc + vp.apply_output("pacc_from_u", self.u_end, t_s)
+            pacc = pacc + matmul_rows(self.u_end, self._vout("pacc_from_u", 0, k, t_s))
         return np.asarray(pacc)
 
     def _momentum_varying(self, k: int, x: FloatArray, speed: FloatArray) -> FloatArray:
         """Body, appendage (with the turning appendages' spin) and wheel momentum [N m s]."""
         t = k * self.period_s
-        vp = self.vprop
-        return np.asarray(vp.apply_output("momentum_from_x", x, t) + vp.output("h_spin", t)
-                          + matmul_rows(speed, self.wheel_h))
+        h = matmul_rows(x, self._vout("momentum_from_x", 2, k, t)) + self._vout("h_spin", 2, k, t)
+        if self.wheels_zero:  # the wheels at rest: their momentum is zero
+            return np.asarray(h)
+        return np.asarray(h + matmul_rows(speed, self.wheel_h))
 
     # ------------------------------------------------------------------------------ the cycle
     def __call__(self, t_ticks: int, x: FloatArray) -> InputProfile:
@@ -1139,6 +1170,31 @@ def _run_one(loop: _Loop, prop: ExactPropagator, x: FloatArray, n_cycles: int,
         cycle(t, x, row, False)  # final sample and log
 
 
+def _run_one_varying(loop: _Loop, prop: VaryingExactPropagator, x: FloatArray, n_cycles: int,
+                     progress: Callable[[int, int], None] | None) -> None:
+    """The cycles of a single run on the continuous time-varying plant (``Exact``) on the fused
+    path: :meth:`_Loop.cycle_one` and the varying propagation in one loop (what
+    :func:`flexctl.sim.simulate` does with :meth:`_Loop.cycle`, the same operations); a cycle
+    whose only input is pulses is propagated from them directly
+    (:meth:`VaryingExactPropagator.propagate_pulses_one`), the others from their profile."""
+    T = loop.period_ticks
+    cycle, propagate, pulses_one = loop.cycle_one, prop.propagate, prop.propagate_pulses_one
+    row = x.tolist()[0]
+    t = 0
+    with threadpool_limits(limits=1, user_api="blas"):  # as simulate
+        for k in range(n_cycles):
+            inp = cycle(t, x, row, True)
+            x = pulses_one(x, t, T, inp) if type(inp) is list else propagate(x, inp, t)
+            t += T
+            row = x.tolist()[0]
+            if not math.isfinite(sum(row)):  # NaN/inf anywhere shows
+                raise ParameterError("simulation", float(t * loop.tick_s),
+                                     "state became non-finite")
+            if progress is not None:
+                progress(k + 1, n_cycles)
+        cycle(t, x, row, False)  # final sample and log
+
+
 def run_closed_loop(
     setup: LoopSetup,
     controller: Controller,
@@ -1222,6 +1278,11 @@ def run_closed_loop(
         prop = integrator.prepare(plant, clock)
         if isinstance(integrator, Exact):
             loop.vprop = prop  # one node table for the propagation and the outputs
+        if (fused and loop.one and isinstance(prop, VaryingExactPropagator)
+                and not dynamics_log and not capture_inputs):
+            _run_one_varying(loop, prop, x0, sc.n_cycles, progress)
+            loop.flush()
+            return tel
         state = SimState(0, x0, prop)
     res = simulate(
         plant, integrator, None if state is not None else x0,

@@ -49,13 +49,14 @@ from numpy.typing import NDArray
 from flexctl._validate import finite_array, positive
 from flexctl.errors import ParameterError
 from flexctl.sim.clock import TickClock
-from flexctl.sim.integrators import Propagator, _live_pulses
+from flexctl.sim.integrators import Propagator
 from flexctl.sim.plant import VaryingLinearPlant
 from flexctl.sim.profile import InputProfile
 from flexctl.sim.rowwise import matmul_rows
 
 __all__ = [
     "VaryingExactPropagator",
+    "OutputTrack",
     "node_spacing",
     "first_order_blocks",
     "grid_tables",
@@ -428,6 +429,11 @@ class VaryingExactPropagator(Propagator):
         self._out_memo[key] = out
         return out
 
+    def track(self, name: str, times_s: Any) -> OutputTrack:
+        """The output ``name`` at a fixed increasing sequence of times (a loop's cycle
+        instants), evaluated a chunk of times at a time (:class:`OutputTrack`)."""
+        return OutputTrack(self, name, times_s)
+
     def output(self, name: str, t_s: float) -> FloatArray:
         """The plant output matrix ``name`` (see ``VaryingLinearPlant.outputs``) at ``t_s``."""
         return self._output_local(name, t_s).copy()
@@ -554,16 +560,17 @@ class VaryingExactPropagator(Propagator):
         g = self.grid_ticks
         kg = int(round(length / g))
         w_s = w_ticks * self.clock.tick_s
-        c3 = self._grid_column_coefficients(i, kg, col, w_ticks)  # (k, 3, n)
         if kg * g == length:
             tab = self._coef[i]
             comb = tab.get(("Gw", kg, col, w_ticks))
             if comb is None:
+                c3 = self._grid_column_coefficients(i, kg, col, w_ticks)  # (k, 3, n)
                 comb = np.ascontiguousarray(c3[:, 0] + c3[:, 2]
                                             + (0.5 * w_s - kg * self.h_s) * c3[:, 1])
                 tab[("Gw", kg, col, w_ticks)] = comb
             hit = pw @ comb
         else:
+            c3 = self._grid_column_coefficients(i, kg, col, w_ticks)
             hit = self._offgrid(pw, c3[:, 0], c3[:, 1], c3[:, 2], i, kg, length, col, w_s)
         self._cycle_cols[key] = hit
         return hit
@@ -633,6 +640,42 @@ class VaryingExactPropagator(Propagator):
             out.append(np.asarray(np.tensordot(pw, c, axes=1)))
         return tuple(out)
 
+    def _pulse_point(self, t0_ticks: int, w: int) -> tuple[int, FloatArray]:
+        """The interval and powers of the period's midpoint for its pulse columns (a new
+        cycle for :meth:`_column`'s cache; the interval's coefficient table made)."""
+        self._cycle_cols = {}
+        self._cycle_mats = None
+        i, pw = self._locate((t0_ticks + 0.5 * w) * self.clock.tick_s)
+        self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
+        return i, pw
+
+    def propagate_pulses_one(self, x: FloatArray, t0_ticks: int, w_ticks: int,
+                             pulses: list[tuple[float, int, float, float]]) -> FloatArray:
+        """One run (``x`` (1, n)) over the period ``[t0, t0 + w)`` whose input is only the
+        pulses ``(amp, col, start, stop)`` [ticks from the period start] (zero elsewhere):
+        :meth:`propagate` of that profile, the same operations (a closed loop holding its pulses
+        as floats calls this instead of building the profile)."""
+        out = matmul_rows(x, self._period_map(t0_ticks, w_ticks)[: self.n])
+        return self._add_pulses_one(out, t0_ticks, w_ticks, pulses)
+
+    def _add_pulses_one(self, out: FloatArray, t0_ticks: int, w: int,
+                        pulses: Any) -> FloatArray:
+        """``out`` (1, n) plus the pulses ``(amp, col, start, stop)`` that act (non-zero width
+        and amplitude), summed in their order (the one-run superposition of propagate)."""
+        live = [(a, c, s, e) for a, c, s, e in pulses if e != s and a != 0.0]
+        if not live:
+            return out
+        i, pw = self._pulse_point(t0_ticks, w)
+        T = float(w)
+        acc = np.zeros(self.n)
+        column = self._column
+        for a, c, s, e in live:
+            if e == T:  # on to the end: G(0) is exactly 0, G(T - s) - 0 is G(T - s)
+                acc += a * column(i, pw, T - s, c, w)
+            else:
+                acc += a * (column(i, pw, T - s, c, w) - column(i, pw, T - e, c, w))
+        return out + acc
+
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         """States at the end of ``profile`` (see the module docstring)."""
         w = int(profile.length)
@@ -644,34 +687,98 @@ class VaryingExactPropagator(Propagator):
             out = out + matmul_rows(u0, mt[n:])
         if profile.cols.shape[0] == 0:
             return out
-        t_m = (t0_ticks + 0.5 * w) * self.clock.tick_s
         N = x.shape[0]
-        self._cycle_cols = {}
-        self._cycle_mats = None
-        i, pw = self._locate(t_m)
-        self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
         T = float(w)
-        if N == 1:
-            live = _live_pulses(profile)
-            if not live:
-                return out
-            acc = np.zeros(self.n)
-            for p in live:
-                c = int(profile.cols[p])
-                s, e = float(profile.start[0, p]), float(profile.stop[0, p])
-                acc += profile.amp[0, p] * (self._column(i, pw, T - s, c, w)
-                                            - self._column(i, pw, T - e, c, w))
-            return out + acc
+        if N == 1:  # the pulses on floats
+            return self._add_pulses_one(out, t0_ticks, w, zip(
+                profile.amp[0].tolist(), profile.cols.tolist(), profile.start[0].tolist(),
+                profile.stop[0].tolist(), strict=True))
         cols, amp, start, stop = profile.cols, profile.amp, profile.start, profile.stop
         rows, ps = np.nonzero((stop != start) & (amp != 0.0))
         if not rows.size:
             return out
+        i, pw = self._pulse_point(t0_ticks, w)
         acc2 = np.zeros_like(out)
         for r, p in zip(rows.tolist(), ps.tolist(), strict=True):
             c = int(cols[p])
             acc2[r] += amp[r, p] * (self._column(i, pw, T - float(start[r, p]), c, w)
                                     - self._column(i, pw, T - float(stop[r, p]), c, w))
         return out + acc2
+
+
+class OutputTrack:
+    """A plant output of a :class:`VaryingExactPropagator` at the times ``times_s[j]``.
+
+    ``at(j)`` is bit-identical to ``prop.output(name, times_s[j])`` (the same local
+    coefficients, the same powers of the local variable, each row its own ``gemv`` through
+    :func:`flexctl.sim.rowwise.matmul_rows`), but the matrices are computed for a *chunk* of
+    times at once: the times of the block of ``_CHUNK_PERIODS`` indices of ``j`` whose instants
+    lie in the sub-block of ``times_s[j]``. A chunk depends only on ``j`` and the times, not on
+    where a run starts or which rows it has. The matrices returned are read-only views.
+
+    Parameters
+    ----------
+    prop : VaryingExactPropagator
+    name : str
+        An output of the plant (``VaryingLinearPlant.outputs``).
+    times_s : array_like
+        Strictly increasing times [s].
+    """
+
+    def __init__(self, prop: VaryingExactPropagator, name: str, times_s: Any) -> None:
+        t = np.array(finite_array("times_s", times_s), dtype=float).reshape(-1)
+        if t.size > 1 and not bool(np.all(np.diff(t) > 0.0)):
+            raise ParameterError("times_s", "a sequence", "must be strictly increasing")
+        if prop.vplant.outputs is None:
+            raise ParameterError("output", name, "is not an output of this plant")
+        self.prop, self.name, self.times = prop, name, t
+        self.lo = self.hi = 0
+        self.mats: FloatArray = np.zeros((0,))
+        self.tlist: list[float] = []  # the chunk's times
+
+    def at(self, j: int) -> FloatArray:
+        """The output at ``times_s[j]``."""
+        if not self.lo <= j < self.hi:
+            self._fill(j)
+        return self.mats[j - self.lo]
+
+    def at_time(self, j: int, t_s: float) -> FloatArray | None:
+        """The output at ``times_s[j]`` if that is ``t_s`` (else None: not an instant of the
+        track, or ``j`` out of its range)."""
+        if not self.lo <= j < self.hi:
+            if not 0 <= j < self.times.size:
+                return None
+            self._fill(j)
+        r = j - self.lo
+        return self.mats[r] if self.tlist[r] == t_s else None
+
+    def _fill(self, j: int) -> None:
+        prop = self.prop
+        j_lo = (j // _CHUNK_PERIODS) * _CHUNK_PERIODS
+        t = self.times[j_lo: j_lo + _CHUNK_PERIODS]
+        # _locate_local on every time (the same float operations)
+        s_ = t / prop.delta
+        ii = np.floor(s_)
+        z = (s_ - ii) * _SUB_BLOCKS
+        bb = np.minimum(z.astype(np.int64), _SUB_BLOCKS - 1)
+        r = j - j_lo
+        i, b = int(ii[r]), int(bb[r])
+        idx = np.flatnonzero((ii == ii[r]) & (bb == b))  # contiguous: the times increase
+        name = self.name
+        if name not in prop.node(i).outputs:
+            raise ParameterError("output", name, "is not an output of this plant")
+        d = prop._local(i, b, ("out", name), lambda nd: nd.outputs[name])
+        k = d.shape[0]
+        vs = z[idx] - bb[idx] - 0.5
+        P = np.empty((idx.size, k))
+        P[:, 0] = 1.0
+        for q in range(1, k):  # as _powers: v^q = v^(q-1) * v
+            P[:, q] = P[:, q - 1] * vs
+        mats = matmul_rows(P, d.reshape(k, -1)).reshape((idx.size, *d.shape[1:]))
+        mats.setflags(write=False)
+        self.lo, self.hi = j_lo + int(idx[0]), j_lo + int(idx[-1]) + 1
+        self.mats = mats
+        self.tlist = t[idx].tolist()
 
 
 def _vandermonde_inverse(nodes: list[Fraction]) -> FloatArray:
