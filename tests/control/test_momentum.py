@@ -24,7 +24,7 @@ from flexctl.control.momentum import (
 )
 from flexctl.errors import ParameterError
 from flexctl.loop import Scenario, make_integrator, make_setup, run_closed_loop
-from flexctl.loop.protocol import Commands, Measurements
+from flexctl.loop.protocol import Commands, CommandsOne, Measurements, MeasurementsOne
 from flexctl.loop.scenario import Disturbance
 from flexctl.spacecraft import ets6_description
 
@@ -184,6 +184,57 @@ def test_one_run_rules_are_the_batch_rows():
                 assert c1.wheel_torque_nm.tobytes() == cmds.wheel_torque_nm[r].tobytes()
                 seen.update(zip(np.sign(h[r]).tolist(), st_1[r][1][0].tolist(), strict=True))
         assert {(1.0, True), (-1.0, True), (1.0, False), (-1.0, False)} <= seen
+
+
+def test_one_run_float_law_is_step_bit_for_bit():
+    """``step_one_commands`` (one run on floats, the loop's fused path) against ``step`` on the
+    same run as one-row arrays, around the ETS-VI PD wheel law and its four-wheel pyramid: the
+    thruster and wheel commands and the flags bit-identical over a random walk of the wheel
+    speeds across the thresholds (both signs, at the release level, both feedforward
+    settings); None for an inner controller without ``step_one``."""
+    setup = make_setup(ets6_description())
+    wh = setup.wheels
+    rng = np.random.default_rng(5)
+    axes = np.asarray(wh.distribution)
+    pinv = np.linalg.pinv(wh.inertia * axes)  # body momentum -> wheel speeds
+    for ff in (True, False):
+        mm = MomentumManager.from_setup(setup, make_controller("pd-wheel", setup),
+                                        dataclasses.replace(RULES, feedforward=ff))
+        one = mm.step_one_commands
+        st_a, st_f = mm.initial_state(1), mm.initial_state(1)
+        h = rng.uniform(-1.5, 1.5, size=3)
+        seen = set()
+        for i in range(80):
+            h = h + rng.normal(0.0, 0.3, size=3)
+            if i % 10 == 9:  # at the release level (an active axis keeps going)
+                h = np.where(h > 0.0, 0.3, -0.3)
+            w = (pinv @ h)[None, :]
+            att, rate, cmd = (rng.normal(0.0, 1e-3, size=(1, 3)) for _ in range(3))
+            meas = Measurements(t_s=0.25 * i, attitude_rad=att, rate_rad_s=rate,
+                                command_rad=cmd, wheel_speed_rad_s=w)
+            ca, st_a = mm.step(st_a, meas)
+            cf, st_f = one(st_f, MeasurementsOne(0.25 * i, att[0].tolist(), rate[0].tolist(),
+                                                 cmd[0].tolist(), None, w[0].tolist()))
+            assert isinstance(cf, CommandsOne) and cf.thruster_on_time_s is None
+            assert st_f[1] == st_a[1][0].tolist()
+            assert np.array(cf.thruster_torque_nm).tobytes() == ca.thruster_torque_nm[0].tobytes()
+            assert np.array(cf.wheel_torque_nm).tobytes() == ca.wheel_torque_nm[0].tobytes()
+            hs = stored_momentum(w, axes, wh.inertia)[0]
+            seen.update(zip(np.sign(hs).tolist(), st_f[1], strict=True))
+        assert {(1.0, True), (-1.0, True), (1.0, False), (-1.0, False)} <= seen
+    assert MomentumManager(_Inner(), RULES, np.eye(3), 0.0164).step_one_commands is None
+
+
+def test_fused_one_run_with_unloading_is_the_general_path(runs):
+    """The managed run of the fixture (fused path: ``step_one_commands``) byte for byte the
+    general path's (``fused=False``: ``step`` on one-row arrays), the unloading having fired."""
+    setup = runs["setup"]
+    tels = [run_closed_loop(setup, MomentumManager.from_setup(
+        setup, make_controller("wheel", setup), RULES), make_integrator("exact", setup.scenario),
+        fused=f).data for f in (True, False)]
+    assert tels[0].tobytes() == tels[1].tobytes()
+    cols = [c.startswith("thruster_counts_") for c in runs["managed"].columns]
+    assert np.count_nonzero(runs["managed"].loc[:, cols].to_numpy()) > 0
 
 
 def test_stored_momentum_of_the_ets6_pyramid():

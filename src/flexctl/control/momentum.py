@@ -49,7 +49,13 @@ from numpy.typing import NDArray
 
 from flexctl import _validate as v
 from flexctl.errors import ParameterError
-from flexctl.loop.protocol import Commands, Controller, Measurements
+from flexctl.loop.protocol import (
+    Commands,
+    CommandsOne,
+    Controller,
+    Measurements,
+    MeasurementsOne,
+)
 from flexctl.sim.rowwise import matmul_rows
 
 __all__ = ["MomentumManagement", "MomentumManager", "parse_momentum_management",
@@ -157,6 +163,9 @@ class MomentumManager:
             raise ParameterError("momentum_management.wheel_inertia", j.tolist(),
                                  f"must be > 0, one value or one per wheel ({axes.shape[1]})")
         object.__setattr__(self, "wheel_inertia", float(j) if j.ndim == 0 else j)
+        # stored_momentum's operands, made once for step_one_commands (the same arrays)
+        object.__setattr__(self, "_h_operands", (
+            np.asarray(self.wheel_inertia, dtype=float), np.ascontiguousarray(axes.T)))
 
     @property
     def row_independent(self) -> bool:
@@ -200,19 +209,52 @@ class MomentumManager:
         thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
         return Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel), (inner_new, active)
 
-    def _step_one_row(self, cmds: Commands, inner_new: Any, h: Array,
-                      active: NDArray[np.bool_]) -> tuple[Commands, tuple[Any, NDArray[np.bool_]]]:
-        """:meth:`step`'s rules on one run's floats (the same operations: ``-sign(h) u`` is
-        ``-u`` or ``u``, ``h`` being non-zero on an active axis)."""
+    @property
+    def step_one_commands(self) -> Any:
+        """:meth:`step` of one run on Python floats (``(state, m: MeasurementsOne) ->
+        (CommandsOne, state)``, the same operations, bit for bit) when the inner controller has
+        ``step_one``; else None (the loop then calls :meth:`step`)."""
+        inner_one = getattr(self.inner, "step_one", None)
+        if inner_one is None:
+            return None
+
+        def step_one_commands(state: tuple[Any, Any], m: MeasurementsOne
+                              ) -> tuple[CommandsOne, tuple[Any, list[bool]]]:
+            inner_state, active = state
+            cmd, inner_new = inner_one(inner_state, m)
+            if cmd.field != "wheel_torque_nm":
+                raise ParameterError("momentum_management.inner", type(self.inner).__name__,
+                                     "must command wheel_torque_nm")
+            j, axes_t = self._h_operands  # stored_momentum of the one row
+            h = (np.array((m.wheel_speed,)) * j @ axes_t).tolist()[0]
+            now, unload = self._rules_one(h, active if type(active) is list
+                                          else active.tolist()[0])
+            wheel = list(cmd.values)
+            if self.rules.feedforward:
+                wheel = [w - u for w, u in zip(wheel, unload, strict=True)]
+            return (CommandsOne(thruster_torque_nm=unload, wheel_torque_nm=wheel),
+                    (inner_new, now))
+
+        return step_one_commands
+
+    def _rules_one(self, hs: list[float], was: list[bool]) -> tuple[list[bool], list[float]]:
+        """The unloading rules on one run's floats: the axes unloading now and the thrusters'
+        unloading torque (``-sign(h) u`` is ``-u`` or ``u``, ``h`` being non-zero on an active
+        axis)."""
         r = self.rules
-        hs = h.tolist()[0]
-        was = active.tolist()[0]
         thr_l, rel_l, u_l = (r.threshold_nms.tolist(), r.release_nms.tolist(),
                              r.unload_torque_nm.tolist())
         now = [abs(hi) > t or (a and abs(hi) >= rl)
                for hi, t, rl, a in zip(hs, thr_l, rel_l, was, strict=True)]
-        unload = np.array(([(-u if hi > 0.0 else u) if on else 0.0
-                            for hi, u, on in zip(hs, u_l, now, strict=True)],))
+        return now, [(-u if hi > 0.0 else u) if on else 0.0
+                     for hi, u, on in zip(hs, u_l, now, strict=True)]
+
+    def _step_one_row(self, cmds: Commands, inner_new: Any, h: Array,
+                      active: NDArray[np.bool_]) -> tuple[Commands, tuple[Any, NDArray[np.bool_]]]:
+        """:meth:`step`'s rules on one run's floats (:meth:`_rules_one`)."""
+        r = self.rules
+        now, unload_l = self._rules_one(h.tolist()[0], active.tolist()[0])
+        unload = np.array((unload_l,))
         wheel = cmds.wheel_torque_nm - unload if r.feedforward else cmds.wheel_torque_nm
         thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
         return (Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel),

@@ -80,6 +80,7 @@ from flexctl.loop.protocol import (
     Commands,
     Controller,
     Measurements,
+    CommandsOne,
     MeasurementsOne,
     check_command,
 )
@@ -409,6 +410,36 @@ class _Loop:
         self.command.setflags(write=False)  # shared by the cycles with the same command
         self.command1 = self.command[0].tolist()
 
+    def _control_one_commands(self, t_s: float, att_m: list[float], rate_m: list[float],
+                              measured: list[float], readings: Any) -> tuple[Any, ...]:
+        """The controller of one run: its ``step_one_commands`` (every field as floats,
+        :class:`flexctl.loop.protocol.CommandsOne`) when it is row-independent and has one
+        (not None), else :meth:`_control_one`. The fields in the order of ``COMMAND_FIELDS``."""
+        step = self.__dict__.get("step_all", False)
+        if step is False:  # looked up once
+            step = getattr(self.controller, "step_one_commands", None) if self.ctl_rowwise \
+                else None
+            self.__dict__["step_all"] = step
+        if step is None:
+            return self._control_one(t_s, att_m, rate_m, measured, readings)
+        where = f"controller {self.ctl_name}.step_one_commands"
+        m = MeasurementsOne(t_s, att_m, rate_m, self.command1, self.cmd_rate1, measured)
+        try:
+            res = step(self.cstate, m)
+        except ParameterError:
+            raise
+        except Exception as exc:
+            raise ParameterError(where, f"t = {t_s:g} s",
+                                 f"raised {type(exc).__name__}: {exc}") from exc
+        if not (type(res) is tuple and len(res) == 2 and isinstance(res[0], CommandsOne)):
+            raise ParameterError(where, type(res).__name__, "must return (CommandsOne, state)")
+        cmds, self.cstate = res
+        try:
+            return tuple(v if v is None or type(v) is list else [float(e) for e in v]
+                         for v in cmds)
+        except (TypeError, ValueError):
+            raise ParameterError(where, "values", "must be lists of numbers or None") from None
+
     def cycle_one(self, t_ticks: int, x: FloatArray, row: list[float], apply: bool) -> Any:
         """:meth:`cycle` of a single run (``row``: ``x[0]`` as floats) on the fused path of
         :func:`_run_one`: the one-run stages, with their common cases inline (idle wheels at
@@ -431,7 +462,7 @@ class _Loop:
         if self.cmd_new[k] or self.command is None:
             self._new_command(k)
         thr_tq, wheel_tq, on_time, per_wheel = self._commands(
-            self._control_one(t_s, att_m, rate_m, measured, readings))
+            self._control_one_commands(t_s, att_m, rate_m, measured, readings))
         counts, torque_log = self._thrusters_one(thr_tq, on_time, apply)
         seg = None
         if wheel_tq is not None or per_wheel is not None or not self.wheels_zero:

@@ -44,6 +44,13 @@ numbers as ``step`` on that run, bit for bit; the loop calls it instead of ``ste
 batch holds one run, and checks its result like ``step``'s (the number of values and that they
 are finite).
 
+A controller whose one-run law sets several fields (a wrapper such as
+:class:`flexctl.control.momentum.MomentumManager`, thrusters and wheels) may have
+``step_one_commands(state, m: MeasurementsOne) -> (CommandsOne, state)`` instead: every field
+as a list of floats or None, under the same rule (bit for bit ``step``'s numbers; checked like
+``step``'s). The loop prefers it to ``step_one`` when the controller has both (a property
+returning None: not available for this controller).
+
 A user's own controller lives in a Python file and is loaded with
 ``--controller path/to/file.py:ClassName`` (:func:`load_controller_class`): the file is imported
 as a module (never evaluated as text); the class is built with ``ClassName.from_setup(setup)``
@@ -70,6 +77,7 @@ __all__ = [
     "MeasurementsOne",
     "Commands",
     "CommandOne",
+    "CommandsOne",
     "Controller",
     "COMMAND_FIELDS",
     "check_command",
@@ -171,6 +179,16 @@ class CommandOne(NamedTuple):
 
     field: str
     values: list[float]
+
+
+class CommandsOne(NamedTuple):
+    """One run's commands from ``Controller.step_one_commands``: the :class:`Commands` fields
+    as lists of floats (3, or one per thruster / wheel), None where not given."""
+
+    thruster_torque_nm: list[float] | None = None
+    wheel_torque_nm: list[float] | None = None
+    thruster_on_time_s: list[float] | None = None
+    wheel_command_nm: list[float] | None = None
 
 
 #: Command fields and their second dimension: "3" or the thruster / wheel count.
