@@ -78,9 +78,9 @@ from flexctl.errors import ModelRangeError, ParameterError
 from flexctl.loop.protocol import (
     COMMAND_FIELDS,
     Commands,
+    CommandsOne,
     Controller,
     Measurements,
-    CommandsOne,
     MeasurementsOne,
     check_command,
 )
