@@ -35,6 +35,7 @@ elsewhere.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -49,7 +50,7 @@ from flexctl.control.loop import AXES, DiscreteController, loop_model
 from flexctl.control.record import _radius, loop_margins, robustness_grid
 from flexctl.control.requirements import Requirements
 from flexctl.errors import ParameterError
-from flexctl.loop.protocol import Commands, Measurements
+from flexctl.loop.protocol import CommandOne, Commands, Measurements, MeasurementsOne
 from flexctl.spacecraft import SpacecraftDescription, assemble
 
 __all__ = ["GainSchedule", "design_schedule", "robust_wheel_design", "ScheduledController",
@@ -322,6 +323,8 @@ class ScheduledController:
     _bins: int = field(init=False, repr=False)
     _memo: dict[int, tuple[NDArray[Any], ...]] = field(init=False, repr=False,
                                                         default_factory=dict)
+    _one_memo: dict[int, StateSpaceController] = field(init=False, repr=False,
+                                                       default_factory=dict)
 
     def __post_init__(self) -> None:
         v.finite("schedule.angle0_rad", self.angle0_rad)
@@ -404,6 +407,19 @@ class ScheduledController:
     def step(self, state: NDArray[Any], meas: Measurements) -> tuple[Commands, NDArray[Any]]:
         """One cycle with the controller at this cycle's paddle angle."""
         return self._base.step_with(self.matrices_at(meas.t_s), state, meas)
+
+    def step_one(self, state: NDArray[Any], m: MeasurementsOne
+                 ) -> tuple[CommandOne, NDArray[Any]]:
+        """:meth:`step` of one run on Python floats: ``StateSpaceController.step_one`` with
+        this cycle's matrices (the same products as :meth:`step`'s one row, bit for bit)."""
+        b = self._bin(m.t_s)
+        one = self._one_memo.get(b)
+        if one is None:  # the base controller with the bin's matrices (one slot, as _memo)
+            one = copy.copy(self._base)
+            object.__setattr__(one, "_mats", self.matrices_at(m.t_s))
+            self._one_memo.clear()
+            self._one_memo[b] = one
+        return one.step_one(state, m)
 
 
 def scheduled_mode(mode: str, spacing_deg: float = 10.0) -> Any:
