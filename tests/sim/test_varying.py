@@ -392,6 +392,34 @@ def test_batch_rows_equal_the_runs_alone_bit_for_bit(ets6, rng):
             assert np.array_equal(r1.x[:, 0], rb.x[:, r]), (n_runs, r)
 
 
+def test_whole_period_pulses_of_one_run_equal_the_batch_rows(ets6, rng):
+    """One run's pulses over the whole period (``propagate_pulses_one``: their columns from a
+    chunk of periods) against the same pulses in a batch of two (``propagate``: each column
+    at its period's interpolation point), bit for bit: periods across node intervals and a
+    chunk boundary (period 512), of two phases, read out of order on a fresh propagator, with
+    partial pulses beside them; a period off the grid (its columns by the Taylor series)
+    too."""
+    vp = _varying(ets6, 200 * TURN)
+    one = Exact().prepare(vp, TickClock())
+    batch = Exact().prepare(vp, TickClock())
+    periods = [600, *range(480, 560), 700, 481, 1_200]
+    for w in (PERIOD, PERIOD + 1_000):
+        for j, p in enumerate(periods):
+            t0 = p * w + (j % 3 == 1) * 7_000  # two phases, interleaved
+            x = rng.normal(size=(2, vp.n_states)) * 1e-3
+            amp = rng.normal(size=5).tolist()
+            pulses = [(amp[0], 7, 0.0, float(w)), (amp[1], 0, 0.0, 0.4 * w),
+                      (amp[2], 6, 0.0, float(w)), (amp[3], 8, 0.0, float(w)),
+                      (amp[4], 2, 0.3 * w, float(w))]  # on to the end, not from the start
+            got = one.propagate_pulses_one(x[:1], t0, w, pulses)
+            cols = np.array([c for _, c, _, _ in pulses])
+            prof = InputProfile(w, np.zeros((2, 9)), cols, np.array([amp, amp[::-1]]),
+                                np.array([[s for _, _, s, _ in pulses]] * 2),
+                                np.array([[e for *_, e in pulses]] * 2))
+            want = batch.propagate(x, prof, t0)
+            assert got.tobytes() == want[:1].tobytes(), (w, p)
+
+
 def test_continuing_from_a_state_equals_one_run(ets6, rng):
     vp = _varying(ets6, 100 * TURN)
     sched = _schedule(80, rng)

@@ -234,6 +234,11 @@ class VaryingExactPropagator(Propagator):
         self._coef: dict[int, dict[tuple[Any, ...], Any]] = {}  # interval -> key -> coefficients
         self._cycle_cols: dict[tuple[float, int], FloatArray] = {}
         self._cycle_mats: tuple[FloatArray, ...] | None = None
+        # whole-period pulse columns by chunk (:meth:`_full_column`): (w, phase, first, end)
+        # and the columns made so far, col -> (end - first, n)
+        self._full_key: tuple[int, int, int, int, int] | None = None
+        self._full_p: FloatArray = np.zeros((0, 0))
+        self._full_cols: dict[int, FloatArray] = {}
         self._chunk: tuple[int, int, int, FloatArray] | None = None  # w, first, end, maps
         self.stats = {"nodes": 0, "expm": 0, "intervals": 0, "offgrid_columns": 0, "chunks": 0}
         self._out_memo: dict[tuple[str, float], FloatArray] = {}
@@ -661,20 +666,85 @@ class VaryingExactPropagator(Propagator):
     def _add_pulses_one(self, out: FloatArray, t0_ticks: int, w: int,
                         pulses: Any) -> FloatArray:
         """``out`` (1, n) plus the pulses ``(amp, col, start, stop)`` that act (non-zero width
-        and amplitude), summed in their order (the one-run superposition of propagate)."""
+        and amplitude), summed in their order (the one-run superposition of propagate). A
+        pulse over the whole period takes its column from :meth:`_full_column` (a chunk of
+        periods; the same values as :meth:`_column`'s)."""
         live = [(a, c, s, e) for a, c, s, e in pulses if e != s and a != 0.0]
         if not live:
             return out
-        i, pw = self._pulse_point(t0_ticks, w)
         T = float(w)
+        point = None
         acc = np.zeros(self.n)
         column = self._column
         for a, c, s, e in live:
+            if e == T and s == 0.0:
+                full = self._full_column(t0_ticks, w, c)
+                if full is not None:
+                    acc += a * full
+                    continue
+            if point is None:
+                point = self._pulse_point(t0_ticks, w)
+            i, pw = point
             if e == T:  # on to the end: G(0) is exactly 0, G(T - s) - 0 is G(T - s)
                 acc += a * column(i, pw, T - s, c, w)
             else:
                 acc += a * (column(i, pw, T - s, c, w) - column(i, pw, T - e, c, w))
         return out + acc
+
+    def _full_column(self, t0_ticks: int, w: int, col: int) -> FloatArray | None:
+        """``G(w)[:, col]`` of the period ``[t0, t0 + w)`` at its interpolation point (what
+        :meth:`_column` gives for a pulse over the whole period), from a *chunk*: the periods
+        of the same phase (``t0 mod w``) in the block of ``_CHUNK_PERIODS`` whose midpoints lie
+        in the same interval, the powers of the local variable of each (as
+        :meth:`_pulse_point`) times the interval's column coefficients, each row its own product
+        (:func:`flexctl.sim.rowwise.matmul_rows`). None when ``w`` is not on the grid (the
+        Taylor series of :meth:`_offgrid` then)."""
+        kg = w // self.grid_ticks
+        if kg * self.grid_ticks != w:
+            return None
+        p, phase = divmod(t0_ticks, w)
+        key = self._full_key
+        if key is None or key[0] != w or key[1] != phase or not key[2] <= p < key[3]:
+            self._full_fill(p, phase, w)
+            key = self._full_key
+            assert key is not None
+        cols = self._full_cols.get(col)
+        if cols is None:
+            i = key[4]
+            self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # (kept or made)
+            comb = self._coef[i].get(("Gw", kg, col, w))
+            if comb is None:  # as _column's on-grid case
+                c3 = self._grid_column_coefficients(i, kg, col, w)
+                comb = np.ascontiguousarray(c3[:, 0] + c3[:, 2]
+                                            + (0.5 * (w * self.clock.tick_s)
+                                               - kg * self.h_s) * c3[:, 1])
+                self._coef[i][("Gw", kg, col, w)] = comb
+            cols = matmul_rows(self._full_p, comb)
+            self._full_cols[col] = cols
+        return cols[p - key[2]]
+
+    def _full_fill(self, p: int, phase: int, w: int) -> None:
+        """The chunk of :meth:`_full_column` holding period ``p`` (of phase ``phase``)."""
+        p_lo = (p // _CHUNK_PERIODS) * _CHUNK_PERIODS
+        tick = self.clock.tick_s
+        ip = math.floor((phase + p * w + 0.5 * w) * tick / self.delta)
+        us: list[float] = []
+        first = p
+        for q in range(p_lo, p_lo + _CHUNK_PERIODS):  # _pulse_point's _locate, period by period
+            sq = (phase + q * w + 0.5 * w) * tick / self.delta
+            iq = math.floor(sq)
+            if iq == ip:
+                if not us:
+                    first = q
+                us.append(sq - iq - 0.5)
+            elif us:  # the times increase: the interval's periods are contiguous
+                break
+        i = ip
+        self._coefficients(i, ("F", w), lambda nd: self._window(nd, w))  # the interval's table
+        q_pow = self._q
+        self._full_p = np.array([u ** q_pow for u in us])
+        self._full_key = (w, phase, first, first + len(us), i)
+        self._full_cols = {}
 
     def propagate(self, x: FloatArray, profile: InputProfile, t0_ticks: int) -> FloatArray:
         """States at the end of ``profile`` (see the module docstring)."""
