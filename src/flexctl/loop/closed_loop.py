@@ -343,8 +343,14 @@ class _Loop:
         per name), from an :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a
         chunk of cycles evaluated at once, the same values as ``vprop.output``); another
         instant directly."""
-        tracks: dict[str, Any] = self.__dict__.setdefault("vtracks", {})
+        tracks: dict[str, Any] | None = self.__dict__.get("vtracks")
+        if tracks is None:
+            tracks = self.__dict__["vtracks"] = {}
         tr = tracks.get(name)
+        if tr is not None and tr.lo <= k < tr.hi:  # at_time's common case inline
+            r = k - tr.lo
+            if tr.tlist[r] == t_s:
+                return tr.rows[r]  # type: ignore[no-any-return]
         if tr is None:
             kk = np.arange(self.setup.scenario.n_cycles + 1, dtype=np.int64)
             times = ((kk * self.period_ticks).astype(float) * self.tick_s if kind < 2

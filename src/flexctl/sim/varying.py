@@ -804,6 +804,7 @@ class OutputTrack:
         self.prop, self.name, self.times = prop, name, t
         self.lo = self.hi = 0
         self.mats: FloatArray = np.zeros((0,))
+        self.rows: list[FloatArray] = []  # the chunk's matrices, mats[r] for each r
         self.tlist: list[float] = []  # the chunk's times
 
     def at(self, j: int) -> FloatArray:
@@ -820,7 +821,7 @@ class OutputTrack:
                 return None
             self._fill(j)
         r = j - self.lo
-        return self.mats[r] if self.tlist[r] == t_s else None
+        return self.rows[r] if self.tlist[r] == t_s else None
 
     def _fill(self, j: int) -> None:
         prop = self.prop
@@ -848,6 +849,7 @@ class OutputTrack:
         mats.setflags(write=False)
         self.lo, self.hi = j_lo + int(idx[0]), j_lo + int(idx[-1]) + 1
         self.mats = mats
+        self.rows = list(mats)
         self.tlist = t[idx].tolist()
 
 
