@@ -151,6 +151,8 @@ class MomentumManager:
     rules: MomentumManagement = field(default_factory=MomentumManagement)
     spin_axes: Array = field(default_factory=lambda: np.zeros((3, 0)))
     wheel_inertia: float | Array = 0.0
+    _h_operands: tuple[Array, Array] = field(init=False, repr=False)
+    _rule_lists: tuple[list[float], list[float], list[float]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         axes = np.asarray(self.spin_axes, dtype=float)
@@ -166,6 +168,9 @@ class MomentumManager:
         # stored_momentum's operands, made once for step_one_commands (the same arrays)
         object.__setattr__(self, "_h_operands", (
             np.asarray(self.wheel_inertia, dtype=float), np.ascontiguousarray(axes.T)))
+        r = self.rules  # and the rules as floats (_rules_one)
+        object.__setattr__(self, "_rule_lists", (r.threshold_nms.tolist(), r.release_nms.tolist(),
+                                                 r.unload_torque_nm.tolist()))
 
     @property
     def row_independent(self) -> bool:
@@ -241,9 +246,7 @@ class MomentumManager:
         """The unloading rules on one run's floats: the axes unloading now and the thrusters'
         unloading torque (``-sign(h) u`` is ``-u`` or ``u``, ``h`` being non-zero on an active
         axis)."""
-        r = self.rules
-        thr_l, rel_l, u_l = (r.threshold_nms.tolist(), r.release_nms.tolist(),
-                             r.unload_torque_nm.tolist())
+        thr_l, rel_l, u_l = self._rule_lists
         now = [abs(hi) > t or (a and abs(hi) >= rl)
                for hi, t, rl, a in zip(hs, thr_l, rel_l, was, strict=True)]
         return now, [(-u if hi > 0.0 else u) if on else 0.0

@@ -350,7 +350,7 @@ class _Loop:
         if tr is not None and tr.lo <= k < tr.hi:  # at_time's common case inline
             r = k - tr.lo
             if tr.tlist[r] == t_s:
-                return tr.rows[r]  # type: ignore[no-any-return]
+                return tr.rows[r]
         if tr is None:
             kk = np.arange(self.setup.scenario.n_cycles + 1, dtype=np.int64)
             times = ((kk * self.period_ticks).astype(float) * self.tick_s if kind < 2
