@@ -35,7 +35,6 @@ elsewhere.
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -323,8 +322,6 @@ class ScheduledController:
     _bins: int = field(init=False, repr=False)
     _memo: dict[int, tuple[NDArray[Any], ...]] = field(init=False, repr=False,
                                                         default_factory=dict)
-    _one_memo: dict[int, StateSpaceController] = field(init=False, repr=False,
-                                                       default_factory=dict)
 
     def __post_init__(self) -> None:
         v.finite("schedule.angle0_rad", self.angle0_rad)
@@ -410,16 +407,16 @@ class ScheduledController:
 
     def step_one(self, state: NDArray[Any], m: MeasurementsOne
                  ) -> tuple[CommandOne, NDArray[Any]]:
-        """:meth:`step` of one run on Python floats: ``StateSpaceController.step_one`` with
-        this cycle's matrices (the same products as :meth:`step`'s one row, bit for bit)."""
-        b = self._bin(m.t_s)
-        one = self._one_memo.get(b)
-        if one is None:  # the base controller with the bin's matrices (one slot, as _memo)
-            one = copy.copy(self._base)
-            object.__setattr__(one, "_mats", self.matrices_at(m.t_s))
-            self._one_memo.clear()
-            self._one_memo[b] = one
-        return one.step_one(state, m)
+        """:meth:`step` of one run, its measurements as floats: :meth:`step` itself on the
+        one-row arrays of those floats (bit for bit its result; the loop then keeps the run on
+        its float path, and a wrapper such as ``MomentumManager`` can use its own)."""
+        cr = None if m.command_rate is None else np.array((m.command_rate,))
+        cmds, new_state = self.step(state, Measurements.unchecked(
+            m.t_s, np.array((m.attitude,)), np.array((m.rate,)), np.array((m.command,)),
+            np.array((m.wheel_speed,)), cr, {}))
+        field_ = "thruster_torque_nm" if self.actuator == "thrusters" else "wheel_torque_nm"
+        tq = getattr(cmds, field_)
+        return CommandOne(field_, tq.tolist()[0]), new_state
 
 
 def scheduled_mode(mode: str, spacing_deg: float = 10.0) -> Any:
