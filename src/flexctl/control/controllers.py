@@ -69,6 +69,30 @@ def runtime_matrices(c: DiscreteController, dtype: Any = np.float64
     return tuple(mats)
 
 
+def _one_run_matrices(mats: tuple[NDArray[Any], ...], nc: int) -> tuple[Any, ...]:
+    """:meth:`StateSpaceController.step_one`'s constants: ``(nc, [C^T 0 A^T], [D^T 0 B^T],
+    offset of A^T, prefilter)``, the prefilter ``(A_f^T, B_f[0], B_f[1])`` or None.
+
+    ``x @ [C^T 0 A^T]`` is ``x @ C^T`` and ``x @ A^T`` side by side, bit for bit: OpenBLAS's
+    ``gemv`` computes the output columns in groups of 4 and rounds a column as its group and its
+    tail do (measured: a group boundary moved, columns round differently), so ``A^T`` starts on
+    a group boundary (column 4) and keeps its own tail; the zero column is never read
+    (``tests/control/test_controllers_one.py`` compares every column with the separate products).
+    The prefilter's output matrix is ``[1 0]`` (:func:`reference_filter`), so its product is the
+    filter's first state (as ``gemv`` rounds ``x0 * 1 + x1 * 0``: ``-0`` becomes ``+0``).
+    """
+    at, bt, ct, dtm = mats[:4]
+    m_x = np.zeros((at.shape[0], 4 + at.shape[1]), dtype=at.dtype)
+    m_y = np.zeros((bt.shape[0], 4 + bt.shape[1]), dtype=bt.dtype)
+    m_x[:, :3], m_x[:, 4:], m_y[:, :3], m_y[:, 4:] = ct, at, dtm, bt
+    filt = None
+    if len(mats) > 4:
+        fat, fbt, fct = mats[4:]
+        assert fct.tolist() == [[1.0], [0.0]], "reference_filter's C is [1 0]"
+        filt = (fat, float(fbt[0, 0]), float(fbt[0, 1]))
+    return (nc, m_x, m_y, 4, filt)
+
+
 @dataclass(frozen=True, eq=False)
 class StateSpaceController:
     """A discrete state-space controller as an ETS-VI runtime controller.
@@ -88,6 +112,8 @@ class StateSpaceController:
     _mats: tuple[NDArray[Any], ...] = field(init=False, repr=False)
     #: (float64 arithmetic, the command field) for :meth:`step_one`
     _one: tuple[bool, str] = field(init=False, repr=False)
+    #: :meth:`step_one`'s matrices (:func:`_one_run_matrices`)
+    _fast: tuple[Any, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         dt = np.dtype(self.dtype)
@@ -98,6 +124,7 @@ class StateSpaceController:
         object.__setattr__(self, "_one", (
             dt == np.dtype(np.float64),
             "thruster_torque_nm" if c.actuator == "thrusters" else "wheel_torque_nm"))
+        object.__setattr__(self, "_fast", _one_run_matrices(self._mats, c.n_states))
 
     @property
     def actuator(self) -> str:
@@ -115,7 +142,12 @@ class StateSpaceController:
     def step_one(self, state: NDArray[Any], m: MeasurementsOne
                  ) -> tuple[CommandOne, NDArray[Any]]:
         """:meth:`step` of one run, the measurements as Python floats (the same products on the
-        same one-row operands, bit for bit; float32 arithmetic goes through :meth:`step`)."""
+        same one-row operands, bit for bit; float32 arithmetic goes through :meth:`step`).
+
+        The four products are two (``x [C^T 0 A^T]`` and ``y [D^T 0 B^T]``, see
+        :func:`_one_run_matrices`); the prefilter's products by its ``C_f = [1 0]`` and its
+        elementwise terms are Python floats, its ``(3, 2) @ (2, 2)`` product stays one ``gemm``.
+        """
         f64, field = self._one
         if not f64:
             cr = None if m.command_rate is None else np.array((m.command_rate,))
@@ -124,34 +156,36 @@ class StateSpaceController:
                 np.array((m.wheel_speed,)), cr, {}))
             tq = getattr(cmds, field)
             return CommandOne(field, tq.tolist()[0]), new_state
-        mats = self._mats
-        at, bt, ct, dtm = mats[:4]
-        x = state
+        nc, m_x, m_y, off, filt = self._fast
         cmd_in = m.command
         cr1 = m.command_rate
-        xr_new = None
-        if len(mats) > 4:
-            nc = self.controller.n_states
-            fat, fbt, fct = mats[4:]
-            xr = x[:, nc:].reshape(-1, 3, 2)
-            cmd_in = (xr @ fct)[..., 0].tolist()[0]
-            base = m.command
+        if filt is not None:
+            fat, fb0, fb1 = filt
+            xr = state[0, nc:].reshape(3, 2)
+            (p00, p01), (p10, p11), (p20, p21) = (xr @ fat).tolist()
+            (x00, x01), (x10, x11), (x20, x21) = xr.tolist()
+            # xr @ [1 0]^T as gemv rounds it: x0 + x1 * 0 on an accumulator starting at +0
+            cmd_in = [0.0 + x00 + x01 * 0.0, 0.0 + x10 + x11 * 0.0, 0.0 + x20 + x21 * 0.0]
+            b0, b1, b2 = m.command
             if cr1 is not None:  # the prefilter smooths the steps, not the turning reference
-                ramp = [c * m.t_s for c in cr1]
-                base = [c - q for c, q in zip(m.command, ramp, strict=True)]
-                cmd_in = [c + q for c, q in zip(cmd_in, ramp, strict=True)]
-            xr_new = (xr @ fat + np.array((base,))[..., None] * fbt[0]).reshape(-1, 6)
-            x = x[:, :nc]
+                t = m.t_s
+                q0, q1, q2 = cr1[0] * t, cr1[1] * t, cr1[2] * t
+                b0, b1, b2 = b0 - q0, b1 - q1, b2 - q2
+                cmd_in = [cmd_in[0] + q0, cmd_in[1] + q1, cmd_in[2] + q2]
+            xr_new = [p00 + b0 * fb0, p01 + b0 * fb1, p10 + b1 * fb0, p11 + b1 * fb1,
+                      p20 + b2 * fb0, p21 + b2 * fb1]
+            x = state[:, :nc]
+        else:
+            x = state
         a, r = m.attitude, m.rate
         if cr1 is not None:  # the rate relative to the turning reference
-            r = [q - c for q, c in zip(r, cr1, strict=True)]
-        y = np.array(((a[0] - cmd_in[0], a[1] - cmd_in[1], a[2] - cmd_in[2], r[0], r[1],
-                       r[2]),))
-        cmd = x @ ct + y @ dtm
-        new = x @ at + y @ bt
-        if xr_new is not None:
-            new = np.concatenate([new, xr_new], axis=1)
-        return CommandOne(field, cmd.tolist()[0]), new
+            r = [r[0] - cr1[0], r[1] - cr1[1], r[2] - cr1[2]]
+        s = x @ m_x + np.array((a[0] - cmd_in[0], a[1] - cmd_in[1], a[2] - cmd_in[2],
+                                r[0], r[1], r[2])) @ m_y
+        if filt is None:
+            return CommandOne(field, s[0, :3].tolist()), s[:, off:]
+        row = s.tolist()[0]
+        return CommandOne(field, row[:3]), np.array((row[off:] + xr_new,))
 
     def step(self, state: NDArray[Any], meas: Measurements) -> tuple[Commands, NDArray[Any]]:
         """One cycle: ``c = C x + D y``, ``x+ = A x + B y`` (in ``dtype``)."""
