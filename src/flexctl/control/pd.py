@@ -53,6 +53,8 @@ class PDController:
     _kd: NDArray[Any] = field(init=False, repr=False, compare=False)
     _kp_list: list[float] = field(init=False, repr=False, compare=False)
     _kd_list: list[float] = field(init=False, repr=False, compare=False)
+    #: (float64 arithmetic, the command field) for :meth:`step_one`
+    _one: tuple[bool, str] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -67,6 +69,7 @@ class PDController:
         object.__setattr__(self, "_kd", np.asarray(self.kd, dtype=dt))
         object.__setattr__(self, "_kp_list", self._kp.astype(np.float64).tolist())
         object.__setattr__(self, "_kd_list", self._kd.astype(np.float64).tolist())
+        object.__setattr__(self, "_one", (dt == np.dtype(np.float64), self._field))
 
     @classmethod
     def from_bandwidth(
@@ -98,7 +101,8 @@ class PDController:
     def step_one(self, state: None, m: MeasurementsOne) -> tuple[CommandOne, None]:
         """:meth:`step` of one run on Python floats (the same operations, bit for bit; float32
         arithmetic goes through :meth:`step`)."""
-        if self._kp.dtype != np.float64:
+        f64, fld = self._one
+        if not f64:
             cr = None if m.command_rate is None else np.array((m.command_rate,))
             cmds, _ = self.step(None, Measurements.unchecked(
                 m.t_s, np.array((m.attitude,)), np.array((m.rate,)), np.array((m.command,)),
@@ -110,7 +114,7 @@ class PDController:
         if m.command_rate is not None:
             rt = [r - c for r, c in zip(rt, m.command_rate, strict=True)]
         kpl, kdl = self._kp_list, self._kd_list
-        return CommandOne(self._field, [-(kpl[0] * (att[0] - cmd[0])) - kdl[0] * rt[0],
+        return CommandOne(fld, [-(kpl[0] * (att[0] - cmd[0])) - kdl[0] * rt[0],
                                         -(kpl[1] * (att[1] - cmd[1])) - kdl[1] * rt[1],
                                         -(kpl[2] * (att[2] - cmd[2])) - kdl[2] * rt[2]]), None
 

@@ -786,21 +786,24 @@ class _Loop:
         if self.step_one is None:  # the controller's step on one-row arrays
             return self._control_batch(t_s, np.array((att_m,)), np.array((rate_m,)),
                                        np.array((measured,)), readings)
-        name = self.ctl_name
-        m = MeasurementsOne(t_s, att_m, rate_m, self.command1, self.cmd_rate1, measured)
+        # (tuple.__new__: the NamedTuple without the call of its Python __new__)
+        m = tuple.__new__(MeasurementsOne, (t_s, att_m, rate_m, self.command1, self.cmd_rate1,
+                                            measured))
         try:
             res = self.step_one(self.cstate, m)
         except ParameterError:
             raise
         except Exception as exc:
-            raise ParameterError(f"controller {name}.step_one", f"t = {t_s:g} s",
+            raise ParameterError(f"controller {self.ctl_name}.step_one", f"t = {t_s:g} s",
                                  f"raised {type(exc).__name__}: {exc}") from exc
         try:
             (field, values), self.cstate = res
+            if field == "thruster_torque_nm" and type(values) is list:  # the common case
+                return values, None, None, None
             idx = COMMAND_FIELDS.index(field)
             vals = values if type(values) is list else [float(v) for v in values]
         except (TypeError, ValueError):
-            raise ParameterError(f"controller {name}.step_one", type(res).__name__,
+            raise ParameterError(f"controller {self.ctl_name}.step_one", type(res).__name__,
                                  "must return (CommandOne(field, values), state), field one of "
                                  + ", ".join(COMMAND_FIELDS)) from None
         out: list[Any] = [None, None, None, None]
@@ -823,8 +826,9 @@ class _Loop:
                 self.residue_thr1 = one.state
             return (one.counts if any(one.counts) else None), thr_tq
         # the no-firing test first (rule 3 on every axis: the signed w is the residue)
-        w = [r + t * c for r, t, c in zip(self.residue1, thr_tq, self.counts_per_nm1,
-                                          strict=True)]
+        r0, r1, r2 = self.residue1
+        c0, c1, c2 = self.counts_per_nm1
+        w = [r0 + thr_tq[0] * c0, r1 + thr_tq[1] * c1, r2 + thr_tq[2] * c2]
         if max(abs(w[0]), abs(w[1]), abs(w[2])) < self.min_counts:
             if apply:
                 self.residue1 = w
