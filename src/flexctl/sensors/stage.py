@@ -364,16 +364,16 @@ class SensingStage:
 
     def _scalar_specs(self) -> list[tuple[Any, ...]]:
         """Per channel ``(source, index, bias, noise list, lsb, period)`` (0.0 / None: absent);
-        runs of ideal channels as ``(source, slice)`` copies."""
+        runs of ideal channels as ``(source, slice, None, None, None, 0)`` copies (period 0)."""
         specs: list[tuple[Any, ...]] = []
         for run in self._runs:
             group = [self.channels[c] for c in self._ordered[run.c0:run.c1]]
             ideal = run.bias is None and run.noise is None and run.lsb is None and run.period == 1
             if ideal and isinstance(run.take, slice):
-                specs.append((run.source, run.take))
+                specs.append((run.source, run.take, None, None, None, 0))
                 continue
             if ideal and isinstance(run.take, int):
-                specs.append((run.source, slice(run.take, run.take + 1)))
+                specs.append((run.source, slice(run.take, run.take + 1), None, None, None, 0))
                 continue
             for off, c in enumerate(group):
                 idx = c.accel_index if run.source == 2 else c.basis_index
@@ -476,16 +476,17 @@ class SensingStage:
                 a, r = attitude, rate
         srcs = (a, r, accel if self.n_acc else None)
         vals: list[float] = []
+        append = vals.append
         prev = self._prev
         copysign = math.copysign
-        for spec in self._specs:
-            if len(spec) == 2:  # ideal run: a copy
-                vals += srcs[spec[0]][spec[1]]  # type: ignore[index]
-                continue
-            src, i, b, nz, lsb, p = spec
-            if p != 1 and k % p and prev is not None:
-                vals.append(prev[len(vals)])  # held (stale)
-                continue
+        for src, i, b, nz, lsb, p in self._specs:
+            if p != 1:
+                if not p:  # ideal run: a copy
+                    vals += srcs[src][i]  # type: ignore[index]
+                    continue
+                if k % p and prev is not None:
+                    append(prev[len(vals)])  # held (stale)
+                    continue
             x = srcs[src][i]  # type: ignore[index]
             if b:
                 x = x + b
@@ -495,7 +496,7 @@ class SensingStage:
                 q = x / lsb
                 rq = round(q)
                 x = rq * lsb if rq else copysign(0.0, q) * lsb
-            vals.append(x)
+            append(x)
         self._prev = vals
         acc_ro = accel_array if self._acc_ideal else None
         readings: SensorReadings = _tuple_new(SensorReadings, (k, t_s, vals, self, acc_ro))
