@@ -161,6 +161,10 @@ class SelectionStep(NamedTuple):
     info: SelectionInfo
 
 
+#: a NamedTuple built without the call of its Python ``__new__`` (the per-cycle results)
+_tuple_new = tuple.__new__
+
+
 class ScalarStep(NamedTuple):
     """Result of :meth:`ThrusterSelection.step_one` (one run, plain Python numbers).
 
@@ -755,7 +759,7 @@ class MinFuelSelection:
         n_thr = len(w)
         wmax = max(w)
         if wmax < min_c:  # nothing fires (rule 3 on every thruster): the residue is w
-            return ScalarStep([0] * n_thr, w, False, 1.0, [False] * n_thr)
+            return _tuple_new(ScalarStep, ([0] * n_thr, w, False, 1.0, [False] * n_thr))
         scale = 1.0
         saturated = wmax > max_c
         if saturated:
@@ -774,7 +778,7 @@ class MinFuelSelection:
                 if n >= min_c:
                     counts[k] = int(n)
                     w[k] = x - n if carry else 0.0
-        return ScalarStep(counts, w, saturated, scale, cut)
+        return _tuple_new(ScalarStep, (counts, w, saturated, scale, cut))
 
 
 def per_thruster_pwm(w: NDArray[np.float64], pwm: PwmParams) -> SelectionStep:

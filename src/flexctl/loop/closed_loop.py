@@ -751,10 +751,10 @@ class _Loop:
         if self.n_acc and self.vprop is not None:
             pacc = self._pacc_varying(x, t_s)
             accel = pacc.tolist()[0]
-        elif self.n_acc:
-            pacc = x @ ep.pacc_from_x
+        elif self.n_acc:  # (ndarray.dot: matmul's gemv with less overhead, see step_one)
+            pacc = x.dot(ep.pacc_from_x)
             if self.u_end is not None:  # the input at the end of the last cycle was not 0
-                pacc = pacc + self.u_end @ ep.pacc_from_u
+                pacc = pacc + self.u_end.dot(ep.pacc_from_u)
             accel = pacc.tolist()[0]
         prev = self.prev_torque
         if self.sense_float:

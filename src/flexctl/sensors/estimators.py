@@ -464,9 +464,10 @@ class _BoundKalman:
             post = self._first(np.array((y,)))[0]
         else:
             tq = self.zero3_list if torque is None else torque
-            # a 1-D row: matmul promotes it to the one-row product (the same gemv, the same
-            # bits as the batch's row), without the nested list's conversion
-            post = np.array(state + tq + y + self.tail) @ self.g_t[k % self.period]
+            # a 1-D row: the one-row product (the same gemv, the same bits as the batch's row),
+            # without the nested list's conversion; ndarray.dot: the same BLAS call as matmul,
+            # with less overhead (flexctl.control.controllers.StateSpaceController.step_one)
+            post = np.array(state + tq + y + self.tail).dot(self.g_t[k % self.period])
         new_state = post.tolist()
         if not self.orbit_ref:
             return new_state, new_state[0:3], new_state[3:6], new_state
