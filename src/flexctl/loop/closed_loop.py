@@ -1159,8 +1159,8 @@ def _run_one(loop: _Loop, prop: ExactPropagator, x: FloatArray, n_cycles: int,
     with threadpool_limits(limits=1, user_api="blas"):  # as simulate
         for k in range(n_cycles):
             inp = cycle(t, x, row, True)
-            if type(inp) is list:
-                x = x @ phi_t
+            if type(inp) is list:  # (ndarray.dot: matmul's gemv, the same bits, see
+                x = x.dot(phi_t)   # StateSpaceController.step_one)
                 if inp:
                     x = add_pulses(x, T, inp)
             else:
