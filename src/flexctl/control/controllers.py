@@ -40,6 +40,8 @@ from flexctl.spacecraft import HybridModel, SpacecraftDescription
 __all__ = ["StateSpaceController", "runtime_matrices", "DESIGNS", "design_mode", "lqg_mode",
            "freqshape_mode", "wheel_mode", "MODE_FACTORIES"]
 
+_tuple_new = tuple.__new__  # a NamedTuple without the call of its Python __new__
+
 DESIGNS: dict[str, Callable[..., tuple[DiscreteController, DesignRecord]]] = {
     "lqg": lqg.design,
     "freqshape": freqshape.design,
@@ -183,12 +185,14 @@ class StateSpaceController:
         a, r = m.attitude, m.rate
         if cr1 is not None:  # the rate relative to the turning reference
             r = [r[0] - cr1[0], r[1] - cr1[1], r[2] - cr1[2]]
-        s = x.dot(m_x) + np.array((a[0] - cmd_in[0], a[1] - cmd_in[1], a[2] - cmd_in[2],
-                                   r[0], r[1], r[2])).dot(m_y)
+        # (the one-row product's row [0] plus the 1-D product: the same sums, without the
+        # broadcasting (1, n) + (n,) add, 0.8 us)
+        s = x.dot(m_x)[0] + np.array((a[0] - cmd_in[0], a[1] - cmd_in[1], a[2] - cmd_in[2],
+                                      r[0], r[1], r[2])).dot(m_y)
         if filt is None:
-            return CommandOne(field, s[0, :3].tolist()), s[:, off:]
-        row = s.tolist()[0]
-        return CommandOne(field, row[:3]), np.array((row[off:] + xr_new,))
+            return _tuple_new(CommandOne, (field, s[:3].tolist())), s[None, off:]
+        row = s.tolist()
+        return _tuple_new(CommandOne, (field, row[:3])), np.array([row[off:] + xr_new])
 
     def step(self, state: NDArray[Any], meas: Measurements) -> tuple[Commands, NDArray[Any]]:
         """One cycle: ``c = C x + D y``, ``x+ = A x + B y`` (in ``dtype``)."""
