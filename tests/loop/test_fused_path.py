@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from flexctl.control.modes import make_controller
+from flexctl.errors import ParameterError
 from flexctl.loop import Disturbance, Scenario, default_schedule, make_setup, run_closed_loop
 from flexctl.loop import closed_loop as cl
 from flexctl.sim import Exact, RKGill
@@ -91,3 +92,64 @@ def test_the_general_path_serves_what_the_fused_one_does_not(monkeypatch) -> Non
     setup = _setup("ets6", 20.0)
     _, _, n_fused = _both(monkeypatch, setup, "pd", RKGill(0.002))
     assert n_fused == 0
+
+
+class _OneRunTorque:
+    """A controller whose ``step_one`` returns ``values`` as its thruster torque from cycle 4
+    on (0 before); ``step`` the same as arrays."""
+
+    row_independent = True
+
+    def __init__(self, values) -> None:
+        self.values = values
+
+    def initial_state(self, n_runs: int):
+        return np.zeros((n_runs, 1))
+
+    def _torque(self, t_s: float) -> list[float]:
+        return list(self.values) if t_s >= 1.0 else [0.0, 0.0, 0.0]
+
+    def step(self, state, meas):
+        from flexctl.loop import Commands
+        return Commands(thruster_torque_nm=np.array([self._torque(meas.t_s)])), state
+
+    def step_one(self, state, m):
+        from flexctl.loop.protocol import CommandOne
+        return CommandOne("thruster_torque_nm", self._torque(m.t_s)), state
+
+
+@pytest.mark.parametrize(("values", "match"), [
+    ([0.0, float("nan"), 0.0], r"^controller .*thruster_torque_nm: must be finite"),
+    ([0.0, float("inf"), 0.0], r"^controller .*thruster_torque_nm: must be finite"),
+    ([0.0, 0.01], r"^controller .*thruster_torque_nm: must have 3 values \(got 2\)$"),
+    ([0.0, 0.01, 0.0, 0.0], r"^controller .*thruster_torque_nm: must have 3 values \(got 4\)$"),
+])
+def test_the_fused_path_checks_a_step_one_torque_as_the_general_path(monkeypatch, values,
+                                                                      match) -> None:
+    """The fused cycle's inline check of a step_one torque list stops the run with the general
+    path's one line (``_Loop._commands``), at the same cycle."""
+    setup = _setup("ets6", 3.0)
+    calls = []
+    real = cl._run_one
+    monkeypatch.setattr(cl, "_run_one", lambda *a: calls.append(1) or real(*a))
+    msgs = []
+    for fused in (True, False):
+        with pytest.raises(ParameterError, match=match) as info:
+            run_closed_loop(setup, _OneRunTorque(values), Exact(), fused=fused)
+        msgs.append(str(info.value))
+    assert calls == [1]  # the first run on the fused path, the second not
+    assert msgs[0] == msgs[1]
+
+
+def test_the_fused_path_takes_a_finite_step_one_torque_as_the_general_path(monkeypatch) -> None:
+    setup = _setup("ets6", 20.0)
+    ctl = _OneRunTorque([0.02, -0.01, 0.015])
+    calls = []
+    real = cl._run_one
+    monkeypatch.setattr(cl, "_run_one", lambda *a: calls.append(1) or real(*a))
+    fused = run_closed_loop(setup, ctl, Exact())
+    general = run_closed_loop(setup, ctl, Exact(), fused=False)
+    assert calls == [1]
+    counts = [fused.columns.index(f"thruster_counts_{i}") for i in range(1, 7)]
+    assert fused.data[:, 0, counts].any()  # the thrusters fired
+    assert np.array_equal(fused.data, general.data, equal_nan=True)

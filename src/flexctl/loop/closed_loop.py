@@ -430,8 +430,14 @@ class _Loop:
             pulses, measured = self._wheels_measure_one(rotated)
         if self.cmd_new[k] or self.command is None:
             self._new_command(k)
-        thr_tq, wheel_tq, on_time, per_wheel = self._commands(
-            self._control_one(t_s, att_m, rate_m, measured, readings))
+        raw = self._control_one(t_s, att_m, rate_m, measured, readings)
+        thr_tq = raw[0]
+        if (type(thr_tq) is list and raw[1] is None and raw[2] is None and raw[3] is None
+                and len(thr_tq) == 3 and (self.nt or self.selection is not None)
+                and math.isfinite(sum(thr_tq))):  # _commands' checks of a torque list alone
+            wheel_tq = on_time = per_wheel = None
+        else:
+            thr_tq, wheel_tq, on_time, per_wheel = self._commands(raw)
         counts, torque_log = self._thrusters_one(thr_tq, on_time, apply)
         seg = None
         if wheel_tq is not None or per_wheel is not None or not self.wheels_zero:
