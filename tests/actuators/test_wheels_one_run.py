@@ -123,3 +123,89 @@ def test_segment_one_equals_the_array_kernels_or_defers(constants, name) -> None
     assert covered > 1000 and events > 100 and deferred > events
     assert wh._segment_one([math.nan] + [0.0] * (w - 1), [0.0] * w, h, k1) is None
     assert wh._segment_one([0.0] * w, [math.inf] + [0.0] * (w - 1), h, k1) is None
+
+
+def _segment_fields(seg) -> list[list[int]]:
+    return [_bits(getattr(seg, f)) for f in wh.WheelSegment._fields]
+
+
+@pytest.mark.parametrize("name", ["ets6", "five", "three-ideal", "mixed-4", "mixed-5-loop"])
+def test_segment_events_one_equals_wheel_segment_or_defers(constants, name) -> None:
+    # events included: zero crossings, sticking, breakaway, reaching the limit and held there
+    p = _sets(constants)[name]
+    rng = np.random.default_rng(4)
+    k1 = p._k1
+    w = p.n_wheels
+    wmax = p.per_wheel("max_speed")
+    inertia = p.per_wheel("inertia")
+    h = p.control_period_s
+    covered = events = phases3 = 0
+    for i in range(4000):
+        speed = np.clip(_specials(rng, 1.0, w) * rng.choice([1e-4, 1e-2, 0.3, 0.99]), -1.0,
+                        1.0) * wmax
+        if i % 11 == 0:  # at the limit: the array kernel's (it clips within its tolerance)
+            speed[0] = wmax[0] * (1.0 if i % 2 else -1.0)
+        motor = _specials(rng, 0.03, w) * rng.choice([0.1, 1.0, 5.0, 50.0])
+        if i % 7 == 0:  # through zero, breakaway, then to the limit and held: three phases
+            sign = 1.0 if i % 2 else -1.0
+            speed[0] = -sign * wmax[0] * rng.uniform(1e-3, 0.3)
+            motor[0] = sign * inertia[0] * wmax[0] / h * rng.uniform(1.5, 5.0)
+        seg = wh.wheel_segment(speed[None], motor[None], h, p)
+        one = wh._segment_events_one(speed.tolist(), motor.tolist(), h, k1)
+        if one is None:  # exactly the speeds at or beyond the smallest limit
+            assert np.any(np.abs(speed) >= k1.max_speed_min)
+            continue
+        assert not np.any(np.abs(speed) >= k1.max_speed_min)
+        covered += 1
+        events += bool(np.any(seg.bounds[0, :, 1] < h))
+        phases3 += bool(np.any(seg.bounds[0, :, 2] < h))
+        assert _segment_fields(one) == _segment_fields(seg)
+    assert covered > 2000 and events > 300 and phases3 > 10
+    assert wh._segment_events_one([math.nan] + [0.0] * (w - 1), [0.0] * w, h, k1) is None
+    assert wh._segment_events_one([0.0] * w, [math.inf] + [0.0] * (w - 1), h, k1) is None
+
+
+@pytest.mark.parametrize("name", ["ets6", "five", "mixed-4"])
+def test_body_torque_segments_of_one_run_equal_the_batch_rows(constants, name) -> None:
+    # one run with events takes the float path; a batch's rows the array path
+    p = _sets(constants)[name]
+    rng = np.random.default_rng(5)
+    w = p.n_wheels
+    wmax = p.per_wheel("max_speed")
+    h = p.control_period_s
+    n = 64
+    with_events = 0
+    for _ in range(40):
+        speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
+                        -1.0, 1.0) * wmax
+        motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
+        seg = wh.wheel_segment(speed, motor, h, p)
+        bounds, torque = wh.body_torque_segments(seg, p)
+        for r in range(n):
+            one = wh.WheelSegment(*(getattr(seg, f)[r: r + 1] for f in wh.WheelSegment._fields))
+            b1, t1 = wh.body_torque_segments(one, p)
+            with_events += bool(np.any(one.bounds[0, :, 1] < h))
+            assert b1.shape == (1,) + bounds.shape[1:] and t1.shape == (1,) + torque.shape[1:]
+            assert _bits(b1) == _bits(bounds[r]) and _bits(t1) == _bits(torque[r])
+    assert with_events > 300
+
+
+@pytest.mark.parametrize("name", ["ets6", "five", "mixed-4"])
+def test_angle_increment_of_one_run_equals_the_batch_rows(constants, name) -> None:
+    # one run (shape (1, W, ...)) in floats; a batch's rows through the array sum
+    p = _sets(constants)[name]
+    rng = np.random.default_rng(6)
+    w = p.n_wheels
+    wmax = p.per_wheel("max_speed")
+    h = p.control_period_s
+    n = 64
+    for _ in range(40):
+        speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
+                        -1.0, 1.0) * wmax
+        motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
+        seg = wh.wheel_segment(speed, motor, h, p)
+        ref = wh.angle_increment(seg)
+        for r in range(n):
+            one = wh.WheelSegment(*(getattr(seg, f)[r: r + 1] for f in wh.WheelSegment._fields))
+            got = wh.angle_increment(one)
+            assert got.shape == (1, w) and _bits(got) == _bits(ref[r])

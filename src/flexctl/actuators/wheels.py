@@ -1007,7 +1007,16 @@ def speed_at(segment: WheelSegment, t: ArrayLike) -> NDArray[np.float64]:
 
 def angle_increment(segment: WheelSegment) -> NDArray[np.float64]:
     """Exact wheel rotation over the segment [rad], shape (N, W) (trapezoid of each phase)."""
-    dt = np.diff(segment.bounds, axis=-1)
+    b = segment.bounds
+    if b.shape[0] == 1 and b.ndim == 3:  # one run: in floats, as np.sum adds them (from 0.0)
+        rows: list[float] = []
+        for bw, sw in zip(b[0].tolist(), segment.speed[0].tolist(), strict=True):
+            total = 0.0
+            for k in range(N_PHASES):
+                total += 0.5 * (sw[k] + sw[k + 1]) * (bw[k + 1] - bw[k])
+            rows.append(total)
+        return np.array((rows,))
+    dt = np.diff(b, axis=-1)
     return np.sum(0.5 * (segment.speed[..., :-1] + segment.speed[..., 1:]) * dt, axis=-1)
 
 
@@ -1047,6 +1056,8 @@ def body_torque_segments(
         merged[..., 1:] = h[..., None]
         t0 = matmul_rows(-inertia * segment.accel[..., 0], params.distribution.T)
         return merged, np.repeat(t0[..., None, :], n_sub, axis=-2)
+    if lead == (1,):  # one run: in Python floats (the same operations), one product
+        return _body_torque_one(b[0].tolist(), segment.accel[0].tolist(), params)
     interior = b[..., 1:-1].reshape(lead + (-1,))
     merged = np.concatenate([b[..., 0, :1], np.sort(interior, axis=-1), b[..., 0, -1:]], axis=-1)
     mid = 0.5 * (merged[..., :-1] + merged[..., 1:])[..., :, None]  # (N, S, 1)
@@ -1055,6 +1066,31 @@ def body_torque_segments(
         acc = np.where(mid >= b[..., None, :, k], segment.accel[..., None, :, k], acc)
     torque = matmul_rows(-inertia * acc, params.distribution.T)
     return merged, torque
+
+
+def _body_torque_one(bounds: list[list[float]], accel: list[list[float]], params: WheelParams
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`body_torque_segments` of one run with some event (``bounds``, ``accel``: the
+    segment's per-wheel rows as floats): the merged boundaries sorted, each wheel's phase at
+    each sub-segment's midpoint, and the body torque rows in one :func:`matmul_rows` product,
+    as the array path has them (shapes (1, S + 1) and (1, S, 3))."""
+    interior = sorted([v for row in bounds for v in row[1:-1]])
+    merged = [bounds[0][0], *interior, bounds[0][-1]]
+    # each wheel's -J a per phase, with its interior boundaries
+    phases = [([-j * a for a in aw], bw[1:-1]) for bw, aw, j in zip(
+        bounds, accel, params._k1.inertia, strict=True)]
+    rows: list[list[float]] = []
+    for lo, hi in zip(merged[:-1], merged[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        row: list[float] = []
+        for neg, inner in phases:
+            k = 0
+            for i, b in enumerate(inner, 1):  # the wheel's phase at the midpoint: the last
+                if mid >= b:  # boundary at or before it
+                    k = i
+            row.append(neg[k])
+        rows.append(row)
+    return np.array((merged,)), matmul_rows(np.array((rows,)), params.distribution.T)
 
 
 def tacho_step(phase: ArrayLike, angle: ArrayLike, params: WheelParams) -> TachoResult:
@@ -1190,20 +1226,9 @@ def _segment_one(speed: list[float], motor: list[float], h: float, k1: _KernelOn
                                         k1.max_speed, strict=True):
         if not isfinite(tm):
             return None
-        d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-        if d == 0.0:  # at rest: breakaway where the motor overcomes the hold torque
-            if (tm if tm >= 0.0 else -tm) > hold:
-                d = 1.0 if tm > 0.0 else -1.0
-        a = (tm - ts * d) / j
-        if d == 0.0:
-            a = 0.0
-        ad = a * d
-        if ad < 0.0:  # decelerating: reaches zero at -w / a
-            if -w / a <= h:
-                return None
-        elif ad > 0.0:  # accelerating: reaches the limit at (wmax d - w) / a
-            if (wmax * d - w) / a <= h:
-                return None
+        a, _, t_ev, _ = _phase_one(w, tm, ts, hold, j, wmax)  # (no wheel is held here)
+        if t_ev <= h:  # an event: zero reached at -w / a, the limit at (wmax d - w) / a
+            return None
         w_end = w + a * h
         # angle_increment: the trapezoids of the phases [0, h], [h, h], [h, h], summed by
         # np.sum from 0.0
@@ -1212,3 +1237,78 @@ def _segment_one(speed: list[float], motor: list[float], h: float, k1: _KernelOn
         acc.append(a)
         ang.append(((0.0 + 0.5 * (w + w_end) * h) + e1) + e1)
     return end, acc, ang
+
+
+def _phase_one(w: float, tm: float, ts: float, hold: float, j: float, wmax: float
+               ) -> tuple[float, float, float, float]:
+    """:func:`_phase` of one wheel: (acceleration, effective motor torque, time to the next
+    event (inf: none), speed there). The held test is made whatever ``near`` (it holds only
+    where ``|w| >= wmax``, which ``near`` covers)."""
+    d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+    if d == 0.0:  # at rest: breakaway where the motor overcomes the hold torque
+        if (tm if tm >= 0.0 else -tm) > hold:
+            d = 1.0 if tm > 0.0 else -1.0
+    a = (tm - ts * d) / j
+    if d == 0.0:
+        a = 0.0
+    ad = a * d
+    motor = tm
+    if ad > 0.0 and (w if w >= 0.0 else -w) >= wmax:  # held at the limit while pushing outward
+        a = ad = 0.0
+        motor = ts * d
+    target = wmax * d
+    if ad < 0.0:
+        return a, motor, -w / a, 0.0
+    if ad > 0.0:
+        return a, motor, (target - w) / a, target
+    return a, motor, math.inf, target
+
+
+def _segment_events_one(speed: list[float], motor: list[float], h: float, k1: _KernelOne
+                        ) -> WheelSegment | None:
+    """:func:`wheel_segment` of one run (arrays of shape (1, W, ...)) computed in Python floats,
+    events included, when every speed is finite and below the smallest speed limit and every
+    motor torque finite; None otherwise (then the array kernel applies). Each wheel's phases
+    depend on that wheel alone (see :func:`_phases`), so they are computed wheel by wheel with
+    the same IEEE operations."""
+    isfinite = math.isfinite
+    lim = k1.max_speed_min
+    last = N_PHASES - 1
+    bounds: list[list[float]] = []
+    speeds: list[list[float]] = []
+    accel: list[list[float]] = []
+    torque: list[list[float]] = []
+    friction: list[list[float]] = []
+    for w, tm, ts, hold, j, wmax in zip(speed, motor, k1.sliding, k1.hold, k1.inertia,
+                                        k1.max_speed, strict=True):
+        if not ((w if w >= 0.0 else -w) < lim and isfinite(tm)):
+            return None
+        t = 0.0
+        b = [0.0]
+        s = [w]
+        ac: list[float] = []
+        mo: list[float] = []
+        for k in range(N_PHASES):
+            a, m, t_ev, w_ev = _phase_one(w, tm, ts, hold, j, wmax)
+            end = t + t_ev
+            if k == last or not end <= h:  # the last phase: to the segment's end
+                w_end = w + a * (h - t)
+                n = N_PHASES - k
+                b += [h] * n
+                s += [w_end] * n
+                ac += [a] * n
+                mo += [m] * n
+                break
+            ac.append(a)
+            mo.append(m)
+            w, t = w_ev, end
+            b.append(t)
+            s.append(w)
+        bounds.append(b)
+        speeds.append(s)
+        accel.append(ac)
+        torque.append(mo)
+        friction.append([m - j * a for m, a in zip(mo, ac, strict=True)])
+    return WheelSegment(bounds=np.array((bounds,)), speed=np.array((speeds,)),
+                        accel=np.array((accel,)), motor_torque=np.array((torque,)),
+                        friction_torque=np.array((friction,)))

@@ -66,6 +66,7 @@ from flexctl.actuators.thrusters import (
 from flexctl.actuators.wheels import (
     WheelSegment,
     _control_one,
+    _segment_events_one,
     _segment_one,
     _tacho_one,
     angle_increment,
@@ -860,9 +861,12 @@ class _Loop:
             self.hc1 = h_new
             self.wheels_zero = False  # recomputed when the wheels' cycle is finished
         one = _segment_one(self.speed1, motor, self.period_s, k1)
-        if one is None:  # an event in the cycle, a wheel near its limit: the array kernels
-            return wheel_segment(np.array((self.speed1,)), np.array((motor,)), self.period_s,
-                                 wp), torque_log
+        if one is None:  # an event in the cycle (its floats), a wheel near its limit (arrays)
+            seg = _segment_events_one(self.speed1, motor, self.period_s, k1)
+            if seg is None:
+                seg = wheel_segment(np.array((self.speed1,)), np.array((motor,)),
+                                    self.period_s, wp)
+            return seg, torque_log
         end, accel, angle = one
         if apply:
             self.pending1 = (end, angle)
