@@ -165,24 +165,32 @@ def test_segment_events_one_equals_wheel_segment_or_defers(constants, name) -> N
     assert wh._segment_events_one([0.0] * w, [math.inf] + [0.0] * (w - 1), h, k1) is None
 
 
+def _batch_segments(p, rng, n: int = 64, batches: int = 40):
+    """Batches of ``n`` segments of set ``p`` (many with events) and each row as a one-run
+    segment: [(batch segment, [row segments])]."""
+    w = p.n_wheels
+    wmax = p.per_wheel("max_speed")
+    out = []
+    for _ in range(batches):
+        speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
+                        -1.0, 1.0) * wmax
+        motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
+        seg = wh.wheel_segment(speed, motor, p.control_period_s, p)
+        out.append((seg, [wh.WheelSegment(*(getattr(seg, f)[r: r + 1]
+                                            for f in wh.WheelSegment._fields))
+                          for r in range(n)]))
+    return out
+
+
 @pytest.mark.parametrize("name", ["ets6", "five", "mixed-4"])
 def test_body_torque_segments_of_one_run_equal_the_batch_rows(constants, name) -> None:
     # one run with events takes the float path; a batch's rows the array path
     p = _sets(constants)[name]
-    rng = np.random.default_rng(5)
-    w = p.n_wheels
-    wmax = p.per_wheel("max_speed")
     h = p.control_period_s
-    n = 64
     with_events = 0
-    for _ in range(40):
-        speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
-                        -1.0, 1.0) * wmax
-        motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
-        seg = wh.wheel_segment(speed, motor, h, p)
+    for seg, rows in _batch_segments(p, np.random.default_rng(5)):
         bounds, torque = wh.body_torque_segments(seg, p)
-        for r in range(n):
-            one = wh.WheelSegment(*(getattr(seg, f)[r: r + 1] for f in wh.WheelSegment._fields))
+        for r, one in enumerate(rows):
             b1, t1 = wh.body_torque_segments(one, p)
             with_events += bool(np.any(one.bounds[0, :, 1] < h))
             assert b1.shape == (1,) + bounds.shape[1:] and t1.shape == (1,) + torque.shape[1:]
@@ -194,18 +202,8 @@ def test_body_torque_segments_of_one_run_equal_the_batch_rows(constants, name) -
 def test_angle_increment_of_one_run_equals_the_batch_rows(constants, name) -> None:
     # one run (shape (1, W, ...)) in floats; a batch's rows through the array sum
     p = _sets(constants)[name]
-    rng = np.random.default_rng(6)
-    w = p.n_wheels
-    wmax = p.per_wheel("max_speed")
-    h = p.control_period_s
-    n = 64
-    for _ in range(40):
-        speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
-                        -1.0, 1.0) * wmax
-        motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
-        seg = wh.wheel_segment(speed, motor, h, p)
+    for seg, rows in _batch_segments(p, np.random.default_rng(6)):
         ref = wh.angle_increment(seg)
-        for r in range(n):
-            one = wh.WheelSegment(*(getattr(seg, f)[r: r + 1] for f in wh.WheelSegment._fields))
+        for r, one in enumerate(rows):
             got = wh.angle_increment(one)
-            assert got.shape == (1, w) and _bits(got) == _bits(ref[r])
+            assert got.shape == (1, p.n_wheels) and _bits(got) == _bits(ref[r])
