@@ -226,6 +226,10 @@ class _KernelOne(NamedTuple):
     rad_per_pulse: list[float] | None
     dt: float
     limited: bool  # some wheel has a torque limit (the float path does not apply it)
+    friction: list[tuple[float, float, float, float]]  # per wheel (sliding, hold, inertia,
+    # max_speed), for :func:`_segment_one`
+    loop: list[tuple[float, float, float, float, float]] | None  # per wheel (gain, inertia,
+    # kc, lim, kt) of the speed loop (None: ideal torque wheels), for :func:`_control_one`
 
 
 @dataclass(frozen=True, eq=False)
@@ -559,7 +563,11 @@ class WheelParams:
             inertia=per(k.inertia), sliding=per(k.sliding), hold=per(k.hold),
             max_speed=per(k.max_speed), max_speed_min=k.max_speed_min,
             gain=per(k.gain), kc=per(k.kc), lim=per(k.lim), kt=per(k.kt),
-            rad_per_pulse=per(k.rad_per_pulse), dt=k.dt, limited=k.max_torque is not None)
+            rad_per_pulse=per(k.rad_per_pulse), dt=k.dt, limited=k.max_torque is not None,
+            friction=list(zip(per(k.sliding), per(k.hold), per(k.inertia), per(k.max_speed),
+                              strict=True)),
+            loop=None if k.gain is None else list(zip(
+                per(k.gain), per(k.inertia), per(k.kc), per(k.lim), per(k.kt), strict=True)))
 
     @cached_property
     def _k(self) -> _Kernel:
@@ -1174,10 +1182,11 @@ def _tacho_one(phase: list[float], angle: list[float], k1: _KernelOne
         p = ph + an / r
         if not isfinite(p):
             return None
-        f = float(floor(p))
-        if f == 0.0:  # np.floor keeps the sign of zero (-0.0 -> -0.0)
+        i = floor(p)  # (exact: a float this large is a whole number)
+        f = float(i)
+        if i == 0:  # np.floor keeps the sign of zero (-0.0 -> -0.0)
             f = copysign(0.0, p)
-        pulses.append(int(f))
+        pulses.append(i)
         frac.append(p - f)
         speed.append(f * r / dt)
     return pulses, frac, speed
@@ -1189,21 +1198,20 @@ def _control_one(momentum_cmd: list[float], th: list[float], measured: list[floa
     command ``th`` = ``T^h`` (the negated distributed command): (new momentum command [N m s],
     motor torque [N m])."""
     dt = k1.dt
-    h_new = [h + t * dt for h, t in zip(momentum_cmd, th, strict=True)]
-    if k1.gain is None:  # ideal torque wheels
-        return h_new, th
-    assert k1.kc is not None and k1.lim is not None and k1.kt is not None
-    copysign = math.copysign
+    loop = k1.loop
+    if loop is None:  # ideal torque wheels
+        return [h + t * dt for h, t in zip(momentum_cmd, th, strict=True)], th
+    h_new: list[float] = []
     motor: list[float] = []
-    for hn, wp, g, j, kc, lim, kt in zip(h_new, measured, k1.gain, k1.inertia, k1.kc, k1.lim,
-                                         k1.kt, strict=True):
+    for h, t, wp, (g, j, kc, lim, kt) in zip(momentum_cmd, th, measured, loop, strict=True):
+        hn = h + t * dt
+        h_new.append(hn)
         q = kc * (g * (hn - j * wp))
         r = float(round(q))  # round half to even, as np.rint
         if r == 0.0:
-            r = copysign(0.0, q)  # np.rint(-0.4) is -0.0
-        lo = -lim
-        r = r if r > lo else lo  # np.clip: min(max(r, -lim), lim)
-        r = r if r < lim else lim
+            r = math.copysign(0.0, q)  # np.rint(-0.4) is -0.0
+        if not -lim < r < lim:  # np.clip: min(max(r, -lim), lim)
+            r = lim if r > 0.0 else -lim
         motor.append(r * kt)
     return h_new, motor
 
@@ -1213,29 +1221,40 @@ def _segment_one(speed: list[float], motor: list[float], h: float, k1: _KernelOn
     """:func:`wheel_segment` and :func:`angle_increment` of one run over ``h`` [s] when no wheel
     has an event in it and every speed is below the smallest speed limit: (end speeds [rad/s],
     accelerations [rad/s^2], rotation [rad]). None otherwise (an event, a wheel near its limit,
-    a value that is not finite): then the array kernels apply."""
+    a value that is not finite): then the array kernels apply.
+
+    :func:`_phase_one` with the friction direction ``d`` of each case written out (``ts * 1.0``
+    is ``ts``, ``tm - ts * -1.0`` is ``tm + ts``, ``wmax * -1.0 - w`` is ``-wmax - w``)."""
     isfinite = math.isfinite
     lim = k1.max_speed_min
-    for w in speed:
-        if not (w if w >= 0.0 else -w) < lim:  # near the limit (or not finite): the array path
-            return None
     end: list[float] = []
     acc: list[float] = []
     ang: list[float] = []
-    for w, tm, ts, hold, j, wmax in zip(speed, motor, k1.sliding, k1.hold, k1.inertia,
-                                        k1.max_speed, strict=True):
-        if not isfinite(tm):
+    for w, tm, (ts, hold, j, wmax) in zip(speed, motor, k1.friction, strict=True):
+        if not (-lim < w < lim and isfinite(tm)):  # near the limit, not finite: the arrays
             return None
-        a, _, t_ev, _ = _phase_one(w, tm, ts, hold, j, wmax)  # (no wheel is held here)
-        if t_ev <= h:  # an event: zero reached at -w / a, the limit at (wmax d - w) / a
-            return None
+        if w > 0.0 or (w == 0.0 and tm > hold):  # turning (or breaking away) forward
+            a = (tm - ts) / j
+            if a < 0.0:  # decelerating: zero reached at -w / a
+                if -w / a <= h:
+                    return None
+            elif a > 0.0 and (wmax - w) / a <= h:  # the limit reached
+                return None
+        elif w < 0.0 or -tm > hold:  # backward
+            a = (tm + ts) / j
+            if a > 0.0:
+                if -w / a <= h:
+                    return None
+            elif a < 0.0 and (-wmax - w) / a <= h:
+                return None
+        else:  # at rest and held
+            a = 0.0
         w_end = w + a * h
-        # angle_increment: the trapezoids of the phases [0, h], [h, h], [h, h], summed by
-        # np.sum from 0.0
-        e1 = 0.5 * (w_end + w_end) * 0.0
         end.append(w_end)
         acc.append(a)
-        ang.append(((0.0 + 0.5 * (w + w_end) * h) + e1) + e1)
+        # angle_increment: the trapezoids of the phases [0, h], [h, h], [h, h] summed by np.sum
+        # from 0.0; the last two are zeros, which change nothing after 0.0 + (the first)
+        ang.append(0.0 + 0.5 * (w + w_end) * h)
     return end, acc, ang
 
 

@@ -343,13 +343,16 @@ class ExactPropagator(_LinearSegmentPropagator):
         :meth:`propagate`, also called directly by a closed loop that holds its pulses as
         floats."""
         acc = None
-        column = self.pulse_column
+        cached = self._pulse_cols.get  # (pulse_column's cache, looked up here first)
         for a, c, s, e in pulses:
             if a == 0.0:  # zero amplitude: adds nothing
                 continue
+            col = cached((length, s, e, c))
+            if col is None:
+                col = self.pulse_column(length, s, e, c)
             if acc is None:
                 acc = np.zeros(out.shape[1])
-            acc += a * column(length, s, e, c)
+            acc += a * col
         return out if acc is None else out + acc
 
     def _wide_pulses(self, profile: InputProfile) -> list[tuple[int, int, float, float]]:
