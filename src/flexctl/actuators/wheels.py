@@ -1088,9 +1088,14 @@ def _body_torque_one(bounds: list[list[float]], accel: list[list[float]], params
     phases = [([-j * a for a in aw], bw[1:-1]) for bw, aw, j in zip(
         bounds, accel, params._k1.inertia, strict=True)]
     rows: list[list[float]] = []
+    seen: dict[float, list[float]] = {}  # the row of each midpoint (most pieces: [h, h])
     for lo, hi in zip(merged[:-1], merged[1:], strict=True):
         mid = 0.5 * (lo + hi)
-        row: list[float] = []
+        row = seen.get(mid)
+        if row is not None:
+            rows.append(row)
+            continue
+        row = seen[mid] = []
         for neg, inner in phases:
             k = 0
             for i, b in enumerate(inner, 1):  # the wheel's phase at the midpoint: the last
