@@ -170,12 +170,22 @@ def _batch_segments(p, rng, n: int = 64, batches: int = 40):
     segment: [(batch segment, [row segments])]."""
     w = p.n_wheels
     wmax = p.per_wheel("max_speed")
+    inertia = p.per_wheel("inertia")
+    h = p.control_period_s
     out = []
     for _ in range(batches):
         speed = np.clip(_specials(rng, 1.0, (n, w)) * rng.choice([1e-4, 1e-2, 0.3, 0.99]),
                         -1.0, 1.0) * wmax
         motor = _specials(rng, 0.03, (n, w)) * rng.choice([0.1, 1.0, 5.0, 50.0])
-        seg = wh.wheel_segment(speed, motor, p.control_period_s, p)
+        # every 5th row: wheel 0 through zero, breakaway, to the limit (three phases); the
+        # next: wheel 1 a copy of wheel 0 (the same event times where their constants agree:
+        # zero-length pieces inside the segment)
+        sign = rng.choice([-1.0, 1.0], n // 5 + 1)[: len(range(0, n, 5))]
+        speed[::5, 0] = -sign * wmax[0] * rng.uniform(1e-3, 0.3, sign.size)
+        motor[::5, 0] = sign * inertia[0] * wmax[0] / h * rng.uniform(1.5, 5.0, sign.size)
+        speed[1::5, 1] = np.clip(speed[1::5, 0], -wmax[1], wmax[1])
+        motor[1::5, 1] = motor[1::5, 0]
+        seg = wh.wheel_segment(speed, motor, h, p)
         out.append((seg, [wh.WheelSegment(*(getattr(seg, f)[r: r + 1]
                                             for f in wh.WheelSegment._fields))
                           for r in range(n)]))
@@ -207,3 +217,30 @@ def test_angle_increment_of_one_run_equals_the_batch_rows(constants, name) -> No
         for r, one in enumerate(rows):
             got = wh.angle_increment(one)
             assert got.shape == (1, p.n_wheels) and _bits(got) == _bits(ref[r])
+
+
+@pytest.mark.parametrize("name", ["ets6", "mixed-4"])
+def test_segment_events_one_with_an_event_exactly_at_the_segment_end(constants, name) -> None:
+    # a wheel coasting to rest exactly at h (end == h is an event: the next phase is at rest)
+    p = _sets(constants)[name]
+    k1 = p._k1
+    w = p.n_wheels
+    h = p.control_period_s
+    j, ts = float(p.per_wheel("inertia")[0]), float(p.per_wheel("sliding_friction")[0])
+    a = (0.0 - ts * 1.0) / j
+    found = 0
+    for up in range(-4, 5):  # speeds around -a h: those whose time to zero is exactly h
+        w0 = float(np.nextafter(-a * h, np.inf if up > 0 else -np.inf)) if up else -a * h
+        for _ in range(abs(up) - 1):
+            w0 = float(np.nextafter(w0, np.inf if up > 0 else -np.inf))
+        if -w0 / a != h:
+            continue
+        found += 1
+        speed = [w0] + [0.0] * (w - 1)
+        motor = [0.0] * w
+        seg = wh.wheel_segment(np.array((speed,)), np.array((motor,)), h, p)
+        assert seg.bounds[0, 0, 1] == h and seg.accel[0, 0, 1] == 0.0  # at rest after h
+        one = wh._segment_events_one(speed, motor, h, k1)
+        assert one is not None and _segment_fields(one) == _segment_fields(seg)
+        assert wh._segment_one(speed, motor, h, k1) is None  # an event: not the plain path
+    assert found
