@@ -1053,6 +1053,11 @@ def body_torque_segments(
         Reaction torque on the body [N m] in each sub-segment: ``-H J w'``.
     """
     b = segment.bounds
+    if b.ndim == 3 and b.shape[0] == 1 and b.size:  # one run with an event: in floats
+        rows = b[0].tolist()
+        end = rows[0][-1]
+        if not all(row[1] >= end for row in rows):
+            return _body_torque_one(rows, segment.accel[0].tolist(), params)
     lead = b.shape[:-2]
     n_sub = b.shape[-2] * (N_PHASES - 1) + 1
     h = b[..., 0, -1]  # (N,) segment durations
@@ -1064,8 +1069,6 @@ def body_torque_segments(
         merged[..., 1:] = h[..., None]
         t0 = matmul_rows(-inertia * segment.accel[..., 0], params.distribution.T)
         return merged, np.repeat(t0[..., None, :], n_sub, axis=-2)
-    if lead == (1,):  # one run: in Python floats (the same operations), one product
-        return _body_torque_one(b[0].tolist(), segment.accel[0].tolist(), params)
     interior = b[..., 1:-1].reshape(lead + (-1,))
     merged = np.concatenate([b[..., 0, :1], np.sort(interior, axis=-1), b[..., 0, -1:]], axis=-1)
     mid = 0.5 * (merged[..., :-1] + merged[..., 1:])[..., :, None]  # (N, S, 1)
