@@ -226,6 +226,10 @@ class _KernelOne(NamedTuple):
     rad_per_pulse: list[float] | None
     dt: float
     limited: bool  # some wheel has a torque limit (the float path does not apply it)
+    friction: list[tuple[float, float, float, float]]  # per wheel (sliding, hold, inertia,
+    # max_speed), for :func:`_segment_one`
+    loop: list[tuple[float, float, float, float, float]] | None  # per wheel (gain, inertia,
+    # kc, lim, kt) of the speed loop (None: ideal torque wheels), for :func:`_control_one`
 
 
 @dataclass(frozen=True, eq=False)
@@ -559,7 +563,11 @@ class WheelParams:
             inertia=per(k.inertia), sliding=per(k.sliding), hold=per(k.hold),
             max_speed=per(k.max_speed), max_speed_min=k.max_speed_min,
             gain=per(k.gain), kc=per(k.kc), lim=per(k.lim), kt=per(k.kt),
-            rad_per_pulse=per(k.rad_per_pulse), dt=k.dt, limited=k.max_torque is not None)
+            rad_per_pulse=per(k.rad_per_pulse), dt=k.dt, limited=k.max_torque is not None,
+            friction=list(zip(per(k.sliding), per(k.hold), per(k.inertia), per(k.max_speed),
+                              strict=True)),
+            loop=None if k.gain is None else list(zip(
+                per(k.gain), per(k.inertia), per(k.kc), per(k.lim), per(k.kt), strict=True)))
 
     @cached_property
     def _k(self) -> _Kernel:
@@ -1007,7 +1015,16 @@ def speed_at(segment: WheelSegment, t: ArrayLike) -> NDArray[np.float64]:
 
 def angle_increment(segment: WheelSegment) -> NDArray[np.float64]:
     """Exact wheel rotation over the segment [rad], shape (N, W) (trapezoid of each phase)."""
-    dt = np.diff(segment.bounds, axis=-1)
+    b = segment.bounds
+    if b.shape[0] == 1 and b.ndim == 3:  # one run: in floats, as np.sum adds them (from 0.0)
+        rows: list[float] = []
+        for bw, sw in zip(b[0].tolist(), segment.speed[0].tolist(), strict=True):
+            total = 0.0
+            for k in range(N_PHASES):
+                total += 0.5 * (sw[k] + sw[k + 1]) * (bw[k + 1] - bw[k])
+            rows.append(total)
+        return np.array((rows,))
+    dt = np.diff(b, axis=-1)
     return np.sum(0.5 * (segment.speed[..., :-1] + segment.speed[..., 1:]) * dt, axis=-1)
 
 
@@ -1036,6 +1053,11 @@ def body_torque_segments(
         Reaction torque on the body [N m] in each sub-segment: ``-H J w'``.
     """
     b = segment.bounds
+    if b.ndim == 3 and b.shape[0] == 1 and b.size:  # one run with an event: in floats
+        rows = b[0].tolist()
+        end = rows[0][-1]
+        if not all(row[1] >= end for row in rows):
+            return _body_torque_one(rows, segment.accel[0].tolist(), params)
     lead = b.shape[:-2]
     n_sub = b.shape[-2] * (N_PHASES - 1) + 1
     h = b[..., 0, -1]  # (N,) segment durations
@@ -1055,6 +1077,36 @@ def body_torque_segments(
         acc = np.where(mid >= b[..., None, :, k], segment.accel[..., None, :, k], acc)
     torque = matmul_rows(-inertia * acc, params.distribution.T)
     return merged, torque
+
+
+def _body_torque_one(bounds: list[list[float]], accel: list[list[float]], params: WheelParams
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`body_torque_segments` of one run with some event (``bounds``, ``accel``: the
+    segment's per-wheel rows as floats): the merged boundaries sorted, each wheel's phase at
+    each sub-segment's midpoint, and the body torque rows in one :func:`matmul_rows` product,
+    as the array path has them (shapes (1, S + 1) and (1, S, 3))."""
+    interior = sorted([v for row in bounds for v in row[1:-1]])
+    merged = [bounds[0][0], *interior, bounds[0][-1]]
+    # each wheel's -J a per phase, with its interior boundaries
+    phases = [([-j * a for a in aw], bw[1:-1]) for bw, aw, j in zip(
+        bounds, accel, params._k1.inertia, strict=True)]
+    rows: list[list[float]] = []
+    seen: dict[float, list[float]] = {}  # the row of each midpoint (most pieces: [h, h])
+    for lo, hi in zip(merged[:-1], merged[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        row = seen.get(mid)
+        if row is not None:
+            rows.append(row)
+            continue
+        row = seen[mid] = []
+        for neg, inner in phases:
+            k = 0
+            for i, b in enumerate(inner, 1):  # the wheel's phase at the midpoint: the last
+                if mid >= b:  # boundary at or before it
+                    k = i
+            row.append(neg[k])
+        rows.append(row)
+    return np.array((merged,)), matmul_rows(np.array((rows,)), params.distribution.T)
 
 
 def tacho_step(phase: ArrayLike, angle: ArrayLike, params: WheelParams) -> TachoResult:
@@ -1138,10 +1190,11 @@ def _tacho_one(phase: list[float], angle: list[float], k1: _KernelOne
         p = ph + an / r
         if not isfinite(p):
             return None
-        f = float(floor(p))
-        if f == 0.0:  # np.floor keeps the sign of zero (-0.0 -> -0.0)
+        i = floor(p)  # (exact: a float this large is a whole number)
+        f = float(i)
+        if i == 0:  # np.floor keeps the sign of zero (-0.0 -> -0.0)
             f = copysign(0.0, p)
-        pulses.append(int(f))
+        pulses.append(i)
         frac.append(p - f)
         speed.append(f * r / dt)
     return pulses, frac, speed
@@ -1153,21 +1206,20 @@ def _control_one(momentum_cmd: list[float], th: list[float], measured: list[floa
     command ``th`` = ``T^h`` (the negated distributed command): (new momentum command [N m s],
     motor torque [N m])."""
     dt = k1.dt
-    h_new = [h + t * dt for h, t in zip(momentum_cmd, th, strict=True)]
-    if k1.gain is None:  # ideal torque wheels
-        return h_new, th
-    assert k1.kc is not None and k1.lim is not None and k1.kt is not None
-    copysign = math.copysign
+    loop = k1.loop
+    if loop is None:  # ideal torque wheels
+        return [h + t * dt for h, t in zip(momentum_cmd, th, strict=True)], th
+    h_new: list[float] = []
     motor: list[float] = []
-    for hn, wp, g, j, kc, lim, kt in zip(h_new, measured, k1.gain, k1.inertia, k1.kc, k1.lim,
-                                         k1.kt, strict=True):
+    for h, t, wp, (g, j, kc, lim, kt) in zip(momentum_cmd, th, measured, loop, strict=True):
+        hn = h + t * dt
+        h_new.append(hn)
         q = kc * (g * (hn - j * wp))
         r = float(round(q))  # round half to even, as np.rint
         if r == 0.0:
-            r = copysign(0.0, q)  # np.rint(-0.4) is -0.0
-        lo = -lim
-        r = r if r > lo else lo  # np.clip: min(max(r, -lim), lim)
-        r = r if r < lim else lim
+            r = math.copysign(0.0, q)  # np.rint(-0.4) is -0.0
+        if not -lim < r < lim:  # np.clip: min(max(r, -lim), lim)
+            r = lim if r > 0.0 else -lim
         motor.append(r * kt)
     return h_new, motor
 
@@ -1177,38 +1229,113 @@ def _segment_one(speed: list[float], motor: list[float], h: float, k1: _KernelOn
     """:func:`wheel_segment` and :func:`angle_increment` of one run over ``h`` [s] when no wheel
     has an event in it and every speed is below the smallest speed limit: (end speeds [rad/s],
     accelerations [rad/s^2], rotation [rad]). None otherwise (an event, a wheel near its limit,
-    a value that is not finite): then the array kernels apply."""
+    a value that is not finite): then the array kernels apply.
+
+    :func:`_phase_one` with the friction direction ``d`` of each case written out (``ts * 1.0``
+    is ``ts``, ``tm - ts * -1.0`` is ``tm + ts``, ``wmax * -1.0 - w`` is ``-wmax - w``)."""
     isfinite = math.isfinite
     lim = k1.max_speed_min
-    for w in speed:
-        if not (w if w >= 0.0 else -w) < lim:  # near the limit (or not finite): the array path
-            return None
     end: list[float] = []
     acc: list[float] = []
     ang: list[float] = []
-    for w, tm, ts, hold, j, wmax in zip(speed, motor, k1.sliding, k1.hold, k1.inertia,
-                                        k1.max_speed, strict=True):
-        if not isfinite(tm):
+    for w, tm, (ts, hold, j, wmax) in zip(speed, motor, k1.friction, strict=True):
+        if not (-lim < w < lim and isfinite(tm)):  # near the limit, not finite: the arrays
             return None
-        d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-        if d == 0.0:  # at rest: breakaway where the motor overcomes the hold torque
-            if (tm if tm >= 0.0 else -tm) > hold:
-                d = 1.0 if tm > 0.0 else -1.0
-        a = (tm - ts * d) / j
-        if d == 0.0:
+        if w > 0.0 or (w == 0.0 and tm > hold):  # turning (or breaking away) forward
+            a = (tm - ts) / j
+            if a < 0.0:  # decelerating: zero reached at -w / a
+                if -w / a <= h:
+                    return None
+            elif a > 0.0 and (wmax - w) / a <= h:  # the limit reached
+                return None
+        elif w < 0.0 or -tm > hold:  # backward
+            a = (tm + ts) / j
+            if a > 0.0:
+                if -w / a <= h:
+                    return None
+            elif a < 0.0 and (-wmax - w) / a <= h:
+                return None
+        else:  # at rest and held
             a = 0.0
-        ad = a * d
-        if ad < 0.0:  # decelerating: reaches zero at -w / a
-            if -w / a <= h:
-                return None
-        elif ad > 0.0:  # accelerating: reaches the limit at (wmax d - w) / a
-            if (wmax * d - w) / a <= h:
-                return None
         w_end = w + a * h
-        # angle_increment: the trapezoids of the phases [0, h], [h, h], [h, h], summed by
-        # np.sum from 0.0
-        e1 = 0.5 * (w_end + w_end) * 0.0
         end.append(w_end)
         acc.append(a)
-        ang.append(((0.0 + 0.5 * (w + w_end) * h) + e1) + e1)
+        # angle_increment: the trapezoids of the phases [0, h], [h, h], [h, h] summed by np.sum
+        # from 0.0; the last two are zeros, which change nothing after 0.0 + (the first)
+        ang.append(0.0 + 0.5 * (w + w_end) * h)
     return end, acc, ang
+
+
+def _phase_one(w: float, tm: float, ts: float, hold: float, j: float, wmax: float
+               ) -> tuple[float, float, float, float]:
+    """:func:`_phase` of one wheel: (acceleration, effective motor torque, time to the next
+    event (inf: none), speed there). The held test is made whatever ``near`` (it holds only
+    where ``|w| >= wmax``, which ``near`` covers)."""
+    d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+    if d == 0.0:  # at rest: breakaway where the motor overcomes the hold torque
+        if (tm if tm >= 0.0 else -tm) > hold:
+            d = 1.0 if tm > 0.0 else -1.0
+    a = (tm - ts * d) / j
+    if d == 0.0:
+        a = 0.0
+    ad = a * d
+    motor = tm
+    if ad > 0.0 and (w if w >= 0.0 else -w) >= wmax:  # held at the limit while pushing outward
+        a = ad = 0.0
+        motor = ts * d
+    target = wmax * d
+    if ad < 0.0:
+        return a, motor, -w / a, 0.0
+    if ad > 0.0:
+        return a, motor, (target - w) / a, target
+    return a, motor, math.inf, target
+
+
+def _segment_events_one(speed: list[float], motor: list[float], h: float, k1: _KernelOne
+                        ) -> WheelSegment | None:
+    """:func:`wheel_segment` of one run (arrays of shape (1, W, ...)) computed in Python floats,
+    events included, when every speed is finite and below the smallest speed limit and every
+    motor torque finite; None otherwise (then the array kernel applies). Each wheel's phases
+    depend on that wheel alone (see :func:`_phases`), so they are computed wheel by wheel with
+    the same IEEE operations."""
+    isfinite = math.isfinite
+    lim = k1.max_speed_min
+    last = N_PHASES - 1
+    bounds: list[list[float]] = []
+    speeds: list[list[float]] = []
+    accel: list[list[float]] = []
+    torque: list[list[float]] = []
+    friction: list[list[float]] = []
+    for w, tm, ts, hold, j, wmax in zip(speed, motor, k1.sliding, k1.hold, k1.inertia,
+                                        k1.max_speed, strict=True):
+        if not ((w if w >= 0.0 else -w) < lim and isfinite(tm)):
+            return None
+        t = 0.0
+        b = [0.0]
+        s = [w]
+        ac: list[float] = []
+        mo: list[float] = []
+        for k in range(N_PHASES):
+            a, m, t_ev, w_ev = _phase_one(w, tm, ts, hold, j, wmax)
+            end = t + t_ev
+            if k == last or not end <= h:  # the last phase: to the segment's end
+                w_end = w + a * (h - t)
+                n = N_PHASES - k
+                b += [h] * n
+                s += [w_end] * n
+                ac += [a] * n
+                mo += [m] * n
+                break
+            ac.append(a)
+            mo.append(m)
+            w, t = w_ev, end
+            b.append(t)
+            s.append(w)
+        bounds.append(b)
+        speeds.append(s)
+        accel.append(ac)
+        torque.append(mo)
+        friction.append([m - j * a for m, a in zip(mo, ac, strict=True)])
+    return WheelSegment(bounds=np.array((bounds,)), speed=np.array((speeds,)),
+                        accel=np.array((accel,)), motor_torque=np.array((torque,)),
+                        friction_torque=np.array((friction,)))
