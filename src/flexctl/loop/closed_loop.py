@@ -66,6 +66,7 @@ from flexctl.actuators.thrusters import (
 from flexctl.actuators.wheels import (
     WheelSegment,
     _control_one,
+    _segment_events_one,
     _segment_one,
     _tacho_one,
     angle_increment,
@@ -467,8 +468,14 @@ class _Loop:
             pulses, measured = self._wheels_measure_one(rotated)
         if self.cmd_new[k] or self.command is None:
             self._new_command(k)
-        thr_tq, wheel_tq, on_time, per_wheel = self._commands(
-            self._control_one_commands(t_s, att_m, rate_m, measured, readings))
+        raw = self._control_one_commands(t_s, att_m, rate_m, measured, readings)
+        thr_tq = raw[0]
+        if (type(thr_tq) is list and raw[1] is None and raw[2] is None and raw[3] is None
+                and len(thr_tq) == 3 and (self.nt or self.selection is not None)
+                and math.isfinite(sum(thr_tq))):  # _commands' checks of a torque list alone
+            wheel_tq = on_time = per_wheel = None
+        else:
+            thr_tq, wheel_tq, on_time, per_wheel = self._commands(raw)
         counts, torque_log = self._thrusters_one(thr_tq, on_time, apply)
         seg = None
         if wheel_tq is not None or per_wheel is not None or not self.wheels_zero:
@@ -819,10 +826,10 @@ class _Loop:
         if self.n_acc and self.vprop is not None:
             pacc = self._pacc_varying(x, t_s)
             accel = pacc.tolist()[0]
-        elif self.n_acc:
-            pacc = x @ ep.pacc_from_x
+        elif self.n_acc:  # (ndarray.dot: matmul's gemv with less overhead, see step_one)
+            pacc = x.dot(ep.pacc_from_x)
             if self.u_end is not None:  # the input at the end of the last cycle was not 0
-                pacc = pacc + self.u_end @ ep.pacc_from_u
+                pacc = pacc + self.u_end.dot(ep.pacc_from_u)
             accel = pacc.tolist()[0]
         prev = self.prev_torque
         if self.sense_float:
@@ -854,21 +861,24 @@ class _Loop:
         if self.step_one is None:  # the controller's step on one-row arrays
             return self._control_batch(t_s, np.array((att_m,)), np.array((rate_m,)),
                                        np.array((measured,)), readings)
-        name = self.ctl_name
-        m = MeasurementsOne(t_s, att_m, rate_m, self.command1, self.cmd_rate1, measured)
+        # (tuple.__new__: the NamedTuple without the call of its Python __new__)
+        m = tuple.__new__(MeasurementsOne, (t_s, att_m, rate_m, self.command1, self.cmd_rate1,
+                                            measured))
         try:
             res = self.step_one(self.cstate, m)
         except ParameterError:
             raise
         except Exception as exc:
-            raise ParameterError(f"controller {name}.step_one", f"t = {t_s:g} s",
+            raise ParameterError(f"controller {self.ctl_name}.step_one", f"t = {t_s:g} s",
                                  f"raised {type(exc).__name__}: {exc}") from exc
         try:
             (field, values), self.cstate = res
+            if field == "thruster_torque_nm" and type(values) is list:  # the common case
+                return values, None, None, None
             idx = COMMAND_FIELDS.index(field)
             vals = values if type(values) is list else [float(v) for v in values]
         except (TypeError, ValueError):
-            raise ParameterError(f"controller {name}.step_one", type(res).__name__,
+            raise ParameterError(f"controller {self.ctl_name}.step_one", type(res).__name__,
                                  "must return (CommandOne(field, values), state), field one of "
                                  + ", ".join(COMMAND_FIELDS)) from None
         out: list[Any] = [None, None, None, None]
@@ -891,8 +901,9 @@ class _Loop:
                 self.residue_thr1 = one.state
             return (one.counts if any(one.counts) else None), thr_tq
         # the no-firing test first (rule 3 on every axis: the signed w is the residue)
-        w = [r + t * c for r, t, c in zip(self.residue1, thr_tq, self.counts_per_nm1,
-                                          strict=True)]
+        r0, r1, r2 = self.residue1
+        c0, c1, c2 = self.counts_per_nm1
+        w = [r0 + thr_tq[0] * c0, r1 + thr_tq[1] * c1, r2 + thr_tq[2] * c2]
         if max(abs(w[0]), abs(w[1]), abs(w[2])) < self.min_counts:
             if apply:
                 self.residue1 = w
@@ -928,9 +939,12 @@ class _Loop:
             self.hc1 = h_new
             self.wheels_zero = False  # recomputed when the wheels' cycle is finished
         one = _segment_one(self.speed1, motor, self.period_s, k1)
-        if one is None:  # an event in the cycle, a wheel near its limit: the array kernels
-            return wheel_segment(np.array((self.speed1,)), np.array((motor,)), self.period_s,
-                                 wp), torque_log
+        if one is None:  # an event in the cycle (its floats), a wheel near its limit (arrays)
+            seg = _segment_events_one(self.speed1, motor, self.period_s, k1)
+            if seg is None:
+                seg = wheel_segment(np.array((self.speed1,)), np.array((motor,)),
+                                    self.period_s, wp)
+            return seg, torque_log
         end, accel, angle = one
         if apply:
             self.pending1 = (end, angle)
@@ -1192,8 +1206,8 @@ def _run_one(loop: _Loop, prop: ExactPropagator, x: FloatArray, n_cycles: int,
     with threadpool_limits(limits=1, user_api="blas"):  # as simulate
         for k in range(n_cycles):
             inp = cycle(t, x, row, True)
-            if type(inp) is list:
-                x = x @ phi_t
+            if type(inp) is list:  # (ndarray.dot: matmul's gemv, the same bits, see
+                x = x.dot(phi_t)   # StateSpaceController.step_one)
                 if inp:
                     x = add_pulses(x, T, inp)
             else:
