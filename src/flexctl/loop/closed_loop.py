@@ -243,6 +243,8 @@ class _Loop:
         # the continuous time-varying plant (setup.varying): its per-cycle outputs (PACC maps,
         # momentum rows, spin momentum, the environment's torque bias) from this propagator
         self.vprop: Any = None
+        #: the varying plant's outputs over the run's cycles, by output name (see _vout)
+        self.vtracks: dict[str, Any] = {}
         if setup.varying is not None:
             self.vprop = Exact().prepare(setup.varying, self.clock)
         self._init_environment(setup)
@@ -344,9 +346,7 @@ class _Loop:
         per name), from an :class:`flexctl.sim.varying.OutputTrack` over the run's cycles (a
         chunk of cycles evaluated at once, the same values as ``vprop.output``); another
         instant directly."""
-        tracks: dict[str, Any] | None = self.__dict__.get("vtracks")
-        if tracks is None:
-            tracks = self.__dict__["vtracks"] = {}
+        tracks = self.vtracks
         tr = tracks.get(name)
         if tr is not None and tr.lo <= k < tr.hi:  # at_time's common case inline
             r = k - tr.lo
