@@ -205,11 +205,13 @@ class MomentumManager:
         r = self.rules
         h = stored_momentum(meas.wheel_speed_rad_s, self.spin_axes, self.wheel_inertia)
         if h.shape[0] == 1:  # one run: the same rules on its floats
-            return self._step_one_row(cmds, inner_new, h, active)
-        mag = np.abs(h)
-        # hysteresis: start above the threshold, keep going until below the release level
-        active = (mag > r.threshold_nms) | (active & (mag >= r.release_nms))
-        unload = np.where(active, -np.sign(h) * r.unload_torque_nm, 0.0)
+            now, unload_l = self._rules_one(h.tolist()[0], active.tolist()[0])
+            active, unload = np.array((now,), dtype=bool), np.array((unload_l,))
+        else:
+            mag = np.abs(h)
+            # hysteresis: start above the threshold, keep going until below the release level
+            active = (mag > r.threshold_nms) | (active & (mag >= r.release_nms))
+            unload = np.where(active, -np.sign(h) * r.unload_torque_nm, 0.0)
         wheel = cmds.wheel_torque_nm - unload if r.feedforward else cmds.wheel_torque_nm
         thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
         return Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel), (inner_new, active)
@@ -251,14 +253,3 @@ class MomentumManager:
                for hi, t, rl, a in zip(hs, thr_l, rel_l, was, strict=True)]
         return now, [(-u if hi > 0.0 else u) if on else 0.0
                      for hi, u, on in zip(hs, u_l, now, strict=True)]
-
-    def _step_one_row(self, cmds: Commands, inner_new: Any, h: Array,
-                      active: NDArray[np.bool_]) -> tuple[Commands, tuple[Any, NDArray[np.bool_]]]:
-        """:meth:`step`'s rules on one run's floats (:meth:`_rules_one`)."""
-        r = self.rules
-        now, unload_l = self._rules_one(h.tolist()[0], active.tolist()[0])
-        unload = np.array((unload_l,))
-        wheel = cmds.wheel_torque_nm - unload if r.feedforward else cmds.wheel_torque_nm
-        thr = unload if cmds.thruster_torque_nm is None else cmds.thruster_torque_nm + unload
-        return (Commands(thruster_torque_nm=thr, wheel_torque_nm=wheel),
-                (inner_new, np.array((now,), dtype=bool)))
