@@ -99,11 +99,11 @@ def test_continuous_loop_matches_solve_ivp_replay_within_the_derived_bound(desc)
     pytest.param("wheel-scheduled", True, marks=pytest.mark.slow),  # its design: ~40 s
     ("pd", False), ("pd-wheel", False)])
 def test_the_fused_varying_path_is_the_general_path_bit_for_bit(desc, mode, environment):
-    """One run on the continuous time-varying plant: the fused path (``_run_one_varying``:
-    ``cycle_one`` and ``propagate_pulses_one``) against the general one (``fused=False``:
-    ``simulate`` with ``cycle``), byte for byte: the day preset's first 120 s (the first step,
-    thrusters firing, the environment's input, momentum management in the wheel modes, the
-    scheduled controllers' ``step_one`` across their angle bins) and,
+    """One run on the continuous time-varying plant: the fused path (``_run_one`` with the
+    varying propagator: ``cycle_one`` and ``propagate_pulses_one``) against the general one
+    (``fused=False``: ``simulate`` with ``cycle``), byte for byte: the day preset's first 120 s
+    (the first step, thrusters firing, the environment's input, momentum management in the
+    wheel modes, the scheduled controllers' ``step_one`` across their angle bins) and,
     without ``[environment]``, the continuous drive alone (the cycles whose input is only
     pulses); a batch of two seeds: each row the run alone, and a rerun the same."""
     if environment:

@@ -422,11 +422,7 @@ class _Loop:
         """The controller of one run: its ``step_one_commands`` (every field as floats,
         :class:`flexctl.loop.protocol.CommandsOne`) when it is row-independent and has one
         (not None), else :meth:`_control_one`. The fields in the order of ``COMMAND_FIELDS``."""
-        step = self.__dict__.get("step_all", False)
-        if step is False:  # looked up once
-            step = getattr(self.controller, "step_one_commands", None) if self.ctl_rowwise \
-                else None
-            self.__dict__["step_all"] = step
+        step = self.step_all
         if step is None:
             return self._control_one(t_s, att_m, rate_m, measured, readings)
         where = f"controller {self.ctl_name}.step_one_commands"
@@ -776,6 +772,8 @@ class _Loop:
         self.start_w = _readonly(np.zeros((1, nt + 3)))
         self.stop_w = _readonly(np.array(([0.0] * nt + [lf, lf, lf],)))
         self.step_one = (getattr(self.controller, "step_one", None) if self.ctl_rowwise
+                         else None)
+        self.step_all = (getattr(self.controller, "step_one_commands", None) if self.ctl_rowwise
                          else None)
         wp = self.setup.wheels
         self.k1 = wp._k1 if wp is not None else None
@@ -1190,46 +1188,17 @@ class _Loop:
         return Commands(**merged)
 
 
-def _run_one(loop: _Loop, prop: ExactPropagator, x: FloatArray, n_cycles: int,
-             progress: Callable[[int, int], None] | None) -> None:
+def _run_one(loop: _Loop, prop: ExactPropagator | VaryingExactPropagator, x: FloatArray,
+             n_cycles: int, progress: Callable[[int, int], None] | None) -> None:
     """The cycles of a single run on the fused path: :meth:`_Loop.cycle_one` and the exact
-    propagation in one loop (what :func:`flexctl.sim.simulate` does with :meth:`_Loop.cycle`
-    and :meth:`ExactPropagator.propagate`, the same operations): a cycle whose only input is
-    the thrusters' pulses is propagated from them directly, without an InputProfile; the row of
-    floats the sensors read is the one the finiteness check sums."""
+    propagation (a fixed plant, or the continuous time-varying one) in one loop (what
+    :func:`flexctl.sim.simulate` does with :meth:`_Loop.cycle` and the propagator's
+    ``propagate``, the same operations): a cycle whose only input is pulses is propagated from
+    them directly (the propagator's ``propagate_pulses_one``), without an InputProfile; the row
+    of floats the sensors read is the one the finiteness check sums."""
     T = loop.period_ticks
-    phi_t = prop.phi_gamma(T)[0].T
-    add_pulses, propagate, cycle = prop.add_pulses_one, prop.propagate, loop.cycle_one
+    pulses_one, propagate, cycle = prop.propagate_pulses_one, prop.propagate, loop.cycle_one
     tick_s = loop.tick_s
-    row = x.tolist()[0]
-    t = 0
-    with threadpool_limits(limits=1, user_api="blas"):  # as simulate
-        for k in range(n_cycles):
-            inp = cycle(t, x, row, True)
-            if type(inp) is list:  # (ndarray.dot: matmul's gemv, the same bits, see
-                x = x.dot(phi_t)   # StateSpaceController.step_one)
-                if inp:
-                    x = add_pulses(x, T, inp)
-            else:
-                x = propagate(x, inp, t)
-            t += T
-            row = x.tolist()[0]
-            if not math.isfinite(sum(row)):  # NaN/inf anywhere shows
-                raise ParameterError("simulation", float(t * tick_s), "state became non-finite")
-            if progress is not None:
-                progress(k + 1, n_cycles)
-        cycle(t, x, row, False)  # final sample and log
-
-
-def _run_one_varying(loop: _Loop, prop: VaryingExactPropagator, x: FloatArray, n_cycles: int,
-                     progress: Callable[[int, int], None] | None) -> None:
-    """The cycles of a single run on the continuous time-varying plant (``Exact``) on the fused
-    path: :meth:`_Loop.cycle_one` and the varying propagation in one loop (what
-    :func:`flexctl.sim.simulate` does with :meth:`_Loop.cycle`, the same operations); a cycle
-    whose only input is pulses is propagated from them directly
-    (:meth:`VaryingExactPropagator.propagate_pulses_one`), the others from their profile."""
-    T = loop.period_ticks
-    cycle, propagate, pulses_one = loop.cycle_one, prop.propagate, prop.propagate_pulses_one
     row = x.tolist()[0]
     t = 0
     with threadpool_limits(limits=1, user_api="blas"):  # as simulate
@@ -1239,8 +1208,7 @@ def _run_one_varying(loop: _Loop, prop: VaryingExactPropagator, x: FloatArray, n
             t += T
             row = x.tolist()[0]
             if not math.isfinite(sum(row)):  # NaN/inf anywhere shows
-                raise ParameterError("simulation", float(t * loop.tick_s),
-                                     "state became non-finite")
+                raise ParameterError("simulation", float(t * tick_s), "state became non-finite")
             if progress is not None:
                 progress(k + 1, n_cycles)
         cycle(t, x, row, False)  # final sample and log
@@ -1331,7 +1299,7 @@ def run_closed_loop(
             loop.vprop = prop  # one node table for the propagation and the outputs
         if (fused and loop.one and isinstance(prop, VaryingExactPropagator)
                 and not dynamics_log and not capture_inputs):
-            _run_one_varying(loop, prop, x0, sc.n_cycles, progress)
+            _run_one(loop, prop, x0, sc.n_cycles, progress)
             loop.flush()
             return tel
         state = SimState(0, x0, prop)

@@ -301,6 +301,7 @@ class ExactPropagator(_LinearSegmentPropagator):
         # (Phi, Gamma) of lengths off whole ticks (a few per cycle with a wheel event; a cache
         # of every one would grow without bound over a long run: ~20 kB each)
         self._off_grid: dict[float, tuple[FloatArray, FloatArray]] = {}
+        self._phi_t: dict[int, FloatArray] = {}  # Phi(w)^T of propagate_pulses_one, per length
         self._wide_hit: tuple[Any, Any, Any, list[tuple[int, int, float, float]]] | None = None
 
     def phi_gamma(self, length: float) -> tuple[FloatArray, FloatArray]:
@@ -334,6 +335,20 @@ class ExactPropagator(_LinearSegmentPropagator):
             if start.is_integer() and stop.is_integer():
                 self._pulse_cols[key] = hit
         return hit
+
+    def propagate_pulses_one(self, x: FloatArray, t0_ticks: int, w_ticks: int,
+                             pulses: list[tuple[float, int, float, float]]) -> FloatArray:
+        """One run (``x`` (1, n)) over a period of ``w_ticks`` whose input is only the pulses
+        ``(amp, col, start, stop)`` [ticks from the period start] (zero elsewhere): ``x Phi^T``
+        (``ndarray.dot``: matmul's ``gemv``, the same bits, less overhead) plus
+        :meth:`add_pulses_one`, the operations of :meth:`propagate` on that profile. The
+        interface of :meth:`flexctl.sim.varying.VaryingExactPropagator.propagate_pulses_one`
+        (``t0_ticks`` is not needed by a fixed plant)."""
+        phi_t = self._phi_t.get(w_ticks)
+        if phi_t is None:
+            phi_t = self._phi_t[w_ticks] = self.phi_gamma(w_ticks)[0].T
+        out = x.dot(phi_t)
+        return self.add_pulses_one(out, w_ticks, pulses) if pulses else out
 
     def add_pulses_one(self, out: FloatArray, length: int,
                        pulses: list[tuple[float, int, float, float]]) -> FloatArray:
